@@ -46,6 +46,8 @@ output:                   # sampling of the simulated trajectories (dense output
 fit:                      # physical bounds of the free damper parameters in Eq. 7 fits
   D_bounds_N_s_m: [1.0, 100000.0]
   R_bounds: [0.001, 0.999]
+  r_squared_min: 0.5      # trusted fits only above this R^2 (and lmfit success, nothing at a
+                          # bound, dof >= 1); the paper's weakest hardware fit has 0.80
 
 hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2.4)
   seed: 20120211          # one seed for all sensor noise and run-to-run variation

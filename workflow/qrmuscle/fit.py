@@ -6,19 +6,62 @@ import numpy as np
 
 from .theory import hyperbola_velocity_m_s
 
+# A parameter whose estimate lies within this relative distance of a bound is "at the bound".
+AT_BOUND_REL = 1e-6
+
+
+def at_bound_names(values_bounds, rel=AT_BOUND_REL) -> str:
+    """Names of the parameters whose value ends within ``rel`` (relative to the bound, or to
+    the bound interval where the bound is 0) of a bound, joined by ``;``; empty if none.
+
+    values_bounds: {name: (value, lower, upper)}.
+    """
+    names = []
+    for name, (value, lo, hi) in values_bounds.items():
+        width = abs(hi - lo)
+        for b in (lo, hi):
+            scale = abs(b) if b != 0 else width
+            if np.isfinite(b) and abs(value - b) <= rel * scale:
+                names.append(name)
+                break
+    return ";".join(names)
+
+
+def fit_quality(success, values_bounds, n_points, n_free, r_squared, r_squared_min):
+    """Whether a fit is a result (issue 10): lmfit success, no parameter at a bound, at least
+    one degree of freedom and R^2 above ``r_squared_min``.
+
+    Returns {at_bound, dof, trusted, trust_reason}; ``trust_reason`` names every failed
+    condition ("" for a trusted fit), so tables and figures can say why instead of a number.
+    """
+    at_bound = at_bound_names(values_bounds)
+    dof = int(n_points) - int(n_free)
+    reasons = []
+    if not success:
+        reasons.append("fit did not converge")
+    if at_bound:
+        reasons.append(f"at bound: {at_bound}")
+    if dof < 1:
+        reasons.append(f"dof = {dof}")
+    if not (np.isfinite(r_squared) and r_squared > r_squared_min):
+        reasons.append(f"R^2 = {r_squared:.3g} <= {r_squared_min:g}")
+    return {"at_bound": at_bound, "dof": dof, "trusted": not reasons,
+            "trust_reason": "; ".join(reasons)}
+
 
 def _eq7_velocity(force_N, D_PDE_max_N_s_m, R_PDE, F_max_N, kappa_v):
     return hyperbola_velocity_m_s(force_N, F_max_N, D_PDE_max_N_s_m, R_PDE, kappa_v)  # Eq. 7
 
 
 def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bounds,
-                  kappa_v=0.0, vary_F_max=False):
+                  r_squared_min, kappa_v=0.0, vary_F_max=False):
     """Fit v(F) of Eq. 7 to operating points; D_PDE,max and R_PDE free within bounds.
 
     Velocity is the dependent variable: the force is what the protocol sets (F_ext in QR_F,
     the weight m g at v_max in QR_M), the velocity is what is measured.
-    Returns a dict with estimates, standard errors (None when lmfit cannot estimate them),
-    R^2 = 1 - SS_res/SS_tot of the velocities, and the point count.
+    Returns a dict with estimates, standard errors (NaN when lmfit cannot estimate them),
+    R^2 = 1 - SS_res/SS_tot of the velocities, the point count and the fit's quality
+    (``fit_quality``: at_bound, dof, trusted, trust_reason).
     """
     F = np.asarray(force_N, dtype=float)
     v = np.asarray(velocity_m_s, dtype=float)
@@ -35,6 +78,12 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bo
     ss_res = float(np.sum(resid**2))
     ss_tot = float(np.sum((v - v.mean()) ** 2))
     p = result.params
+    r_squared = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
+    bounds = {"D_PDE_max_N_s_m": (p["D_PDE_max_N_s_m"].value, *D_bounds),
+              "R_PDE": (p["R_PDE"].value, *R_bounds)}
+    if vary_F_max:
+        bounds["F_max_N"] = (p["F_max_N"].value, 0.5 * F_max_N, 2.0 * F_max_N)
+    quality = fit_quality(result.success, bounds, len(v), len(bounds), r_squared, r_squared_min)
 
     def err(name):
         e = p[name].stderr
@@ -48,10 +97,11 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bo
         "R_stderr": err("R_PDE"),
         "F_max_stderr": err("F_max_N") if vary_F_max else 0.0,
         "F_max_free": bool(vary_F_max),
-        "r_squared": 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan,
+        "r_squared": r_squared,
         "rmse_m_s": float(np.sqrt(ss_res / max(len(v), 1))),
         "n_points": int(len(v)),
         "success": bool(result.success),
+        **quality,
     }
 
 
@@ -74,7 +124,8 @@ def fit_table(datasets, par, fit_cfg, free_F_max=()):
         for free in (False, True) if name in free_F_max else (False,):
             r = fit_hyperbola(
                 F, v, float(par["F_max_N"]), float(par["D_PDE_max_N_s_m"]), float(par["R_PDE"]),
-                fit_cfg["D_bounds_N_s_m"], fit_cfg["R_bounds"], vary_F_max=free,
+                fit_cfg["D_bounds_N_s_m"], fit_cfg["R_bounds"], fit_cfg["r_squared_min"],
+                vary_F_max=free,
             )
             rows.append({"dataset": name + ("_Ffree" if free else ""), **r})
     return pd.DataFrame(rows)

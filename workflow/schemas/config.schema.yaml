@@ -84,8 +84,9 @@ properties:
   fit:
     type: object
     additionalProperties: false
-    required: [D_bounds_N_s_m, R_bounds]
+    required: [D_bounds_N_s_m, R_bounds, r_squared_min]
     properties:
+      r_squared_min: {type: number, minimum: -1, exclusiveMaximum: 1, description: "a fit is trusted only with R^2 above this (and success, no parameter at a bound, dof >= 1)"}
       D_bounds_N_s_m:
         type: array
         minItems: 2
