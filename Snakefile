@@ -31,3 +31,7 @@ rule all:
     input:
         "results/manifest.parquet",
         all_outputs(),
+
+
+# Last, once every rule exists: each rule's params gain the digest of the library code it runs.
+add_source_digests(workflow)

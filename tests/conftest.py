@@ -1,11 +1,6 @@
-import pathlib
-import sys
+import pytest
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "workflow"))
-
-import pytest  # noqa: E402
-
-from qrmuscle import protocols, theory  # noqa: E402
+from qrmuscle import protocols, theory
 
 # the paper's rat gastrocnemius (Sect. 2.2) and rig spring (Sect. 2.3)
 RAT_F_MAX_N, RAT_HILL_A_N, RAT_HILL_B_M_S, RAT_K_SE_N_M = 13.39, 2.68, 0.0416, 2401.0

@@ -7,6 +7,7 @@ config give the same bytes.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -96,33 +97,58 @@ def package_versions(names=PACKAGES) -> dict:
     return out
 
 
-def git_commit(root=REPO_ROOT):
-    """Commit of the code that ran, or None outside a git checkout."""
+def _git(root, *args):
+    """stdout of a read-only git command in ``root``, or None when git or the repo is absent."""
     try:
         r = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            ["git", "--no-optional-locks", "-C", str(root), *args],
             capture_output=True,
             text=True,
-            timeout=10,
+            timeout=30,
             check=False,
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return r.stdout.strip() or None if r.returncode == 0 else None
+    return r.stdout if r.returncode == 0 else None
 
 
-def provenance(kind, rule, config, inputs=None, seed=None) -> dict:
+@functools.lru_cache(maxsize=None)
+def git_state(root=REPO_ROOT) -> tuple:
+    """(commit, dirty) of the checkout the code ran from; (None, None) outside a git checkout.
+
+    dirty: the working tree differs from the commit (a tracked file changed, or an untracked
+    file git does not ignore exists; ignored files such as results/ and .snakemake/ never
+    count).  Once per process, so every artefact of a job tells the same.
+    """
+    top = _git(root, "rev-parse", "--show-toplevel")
+    if top is None or Path(top.strip()).resolve() != Path(root).resolve():
+        return None, None
+    commit = (_git(root, "rev-parse", "HEAD") or "").strip() or None
+    status = _git(root, "status", "--porcelain", "--untracked-files=normal")
+    return commit, None if status is None or commit is None else bool(status.strip())
+
+
+def git_commit(root=REPO_ROOT):
+    """Commit of the code that ran, or None outside a git checkout."""
+    return git_state(root)[0]
+
+
+def provenance(kind, rule, config, inputs=None, seed=None, source_sha256=None) -> dict:
     """The provenance document of one artefact.
 
     kind: artefact kind (key of SCHEMA_VERSIONS); rule: the Snakemake rule; config: the config
-    subset that made it; inputs: {name: path} of its inputs (digested, paths kept relative).
+    subset that made it; inputs: {name: path} of its inputs (digested, paths kept relative);
+    source_sha256: digest of the library modules the rule's script imports (qrmuscle.sources).
     """
     inputs = inputs or {}
     cfg = json.loads(canonical_json(config))
+    commit, dirty = git_state()
     return {
         "pipeline": "qrmuscle",
         "pipeline_version": __version__,
-        "git_commit": git_commit(),
+        "git_commit": commit,
+        "dirty": dirty,
+        "source_sha256": source_sha256,
         "rule": rule,
         "artefact_kind": kind,
         "schema_version": SCHEMA_VERSIONS[kind],

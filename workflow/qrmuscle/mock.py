@@ -3,8 +3,9 @@
     python workflow/scripts/simulate_qrm.py            # the rat muscle, config/config.yaml
     QRM_MUSCLE=my_muscle python workflow/scripts/fit_hyperbolas.py
     QRM_RULE=fig7_kappa python workflow/scripts/plot_figure.py   # scripts shared by rules
+    QRM_DATASET=my_data python workflow/scripts/external_analysis.py  # any wildcard: QRM_<NAME>
 
-``mock_snakemake`` parses the Snakefile, builds the job of the named rule for the given
+Scripts call it through ``qrmuscle.smk.snakemake_or_mock``.  ``mock_snakemake`` parses the Snakefile, builds the job of the named rule for the given
 wildcards and returns the ``snakemake`` object the script would have received.  Its inputs
 must exist (run ``snakemake <input>`` first).
 """
@@ -33,8 +34,8 @@ def mock_snakemake(rulename, configfiles=(), **wildcards):
 
     os.chdir(ROOT)
     rulename = os.environ.get("QRM_RULE", rulename)
-    if "muscle" in wildcards and os.environ.get("QRM_MUSCLE"):
-        wildcards["muscle"] = os.environ["QRM_MUSCLE"]
+    for name in wildcards:
+        wildcards[name] = os.environ.get(f"QRM_{name.upper()}") or wildcards[name]
     workflow = Workflow(
         ConfigSettings(configfiles=[Path(f) for f in configfiles]),
         ResourceSettings(),

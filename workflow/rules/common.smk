@@ -1,13 +1,21 @@
-# Shared helpers: config validation (before any job runs), config subsets for params:.
+# Shared helpers: config validation (before any job runs), config subsets for params:, the
+# library's source digest of each rule.
 
-import sys
 from pathlib import Path
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
+import qrmuscle.sources
 
-from qrmuscle.config import (  # noqa: E402
+# The library must be this checkout's (installed by `pip install -e .`), never another one's.
+_mismatch = qrmuscle.sources.checkout_mismatch(
+    Path(workflow.basedir) / "workflow" / "qrmuscle"
+)
+if _mismatch:
+    raise WorkflowError(_mismatch)
+
+from qrmuscle.config import (
     canonical_order,
     check_config,
     muscle_hw_masses,
@@ -84,3 +92,20 @@ def all_outputs():
     for targets in EXTRA_TARGETS:
         out += targets()
     return out
+
+
+def add_source_digests(workflow):
+    """Give every rule that runs code `params: source_sha256`, the digest of the library modules
+    its script imports, transitively (qrmuscle.sources).  Params are one of Snakemake's default
+    rerun triggers, so a changed module reruns exactly the rules whose code reaches it; the
+    scripts record the digest in their artefacts' provenance.  `run:`/`shell:` rules get the
+    whole package's digest; rules that run nothing (aggregates such as `all`) get none."""
+    for r in workflow.rules:
+        if r.script or r.notebook:
+            base = Path(r.basedir.get_path_or_uri(secret_free=True))
+            digest = qrmuscle.sources.script_source_sha256(base / (r.script or r.notebook))
+        elif r.shellcmd or (r.run_func is not None and not r.norun):
+            digest = qrmuscle.sources.source_sha256(qrmuscle.sources.all_modules())
+        else:
+            continue
+        r.set_params(source_sha256=digest)

@@ -1,20 +1,11 @@
 """Rule benchmark: batched DOPRI5 vs a solve_ivp loop on QR_M conditions (docs/performance.md)."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.benchmark import format_table, run_benchmark, speedups
+from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake("benchmark")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.benchmark import format_table, run_benchmark, speedups  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "benchmark")
 log = setup(snakemake)
 P = snakemake.params
 B = P.benchmark

@@ -1,24 +1,16 @@
 """Rule beyond_design: the emulated rig's fitted (D, R, R^2) against its build choices, one
 emulation per controller rate (study `design` in `all`, `design_full` on demand)."""
 
-import sys
-from pathlib import Path
+import pandas as pd
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import design
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.config import rig_values
+from qrmuscle.pipeline import geometry_from, muscle_from_row
+from qrmuscle.rig import Rig
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius", study="design")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-import pandas as pd  # noqa: E402
-
-from qrmuscle import design  # noqa: E402
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.config import rig_values  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row  # noqa: E402
-from qrmuscle.rig import Rig  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "beyond_design", muscle="rat_gastrocnemius", study="design")
 log = setup(snakemake)
 P = snakemake.params
 S = P.study

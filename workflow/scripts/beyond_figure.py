@@ -1,20 +1,12 @@
 """Rules beyond_figures (Figs. 8-10) and fig10_design_full."""
 
-import sys
-from pathlib import Path
+import matplotlib.pyplot as plt
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import figures_beyond
+from qrmuscle.artefacts import read_parquet, write_png
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake("beyond_figures", muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-import matplotlib.pyplot as plt  # noqa: E402
-
-from qrmuscle import figures_beyond  # noqa: E402
-from qrmuscle.artefacts import read_parquet, write_png  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "beyond_figures", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 inp = snakemake.input
 out = snakemake.output

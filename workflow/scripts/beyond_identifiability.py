@@ -1,21 +1,13 @@
 """Rule beyond_identifiability: simulation-in-the-loop fits of D_PDE,max, R_PDE and k_SE from
 QR_F, QR_M and both, on seeded noisy simulated data and on the emulated rig's points."""
 
-import sys
-from pathlib import Path
+import pandas as pd
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import identifiability as idf
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-import pandas as pd  # noqa: E402
-
-from qrmuscle import identifiability as idf  # noqa: E402
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "beyond_identifiability", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 P = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]

@@ -1,20 +1,12 @@
 """Rule beyond_manifold: quick releases against a mass plus a constant force (the states in
 between the isotonic and the spring-mass limits); operating points at v_max."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.manifold import simulate_manifold
+from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.manifold import simulate_manifold  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "beyond_manifold", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 P = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]

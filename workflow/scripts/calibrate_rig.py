@@ -2,25 +2,17 @@
 emulated rig's fits come closest to the paper's hardware numbers.  Not part of `all`: its
 result is copied into config/config.yaml (hw.rig) so the default run does not repeat it."""
 
-import sys
-from pathlib import Path
+import numpy as np
+import pandas as pd
+import yaml
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import calibrate
+from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet
+from qrmuscle.config import qrf_forces_N, rig_values
+from qrmuscle.pipeline import geometry_from, muscle_from_row
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
-
-from qrmuscle import calibrate  # noqa: E402
-from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet  # noqa: E402
-from qrmuscle.config import qrf_forces_N, rig_values  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "calibrate_rig", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 P = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]

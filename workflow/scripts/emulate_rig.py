@@ -1,22 +1,14 @@
 """Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4)."""
 
-import sys
-from pathlib import Path
+import numpy as np
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.config import qrf_forces_N, rig_values
+from qrmuscle.pipeline import geometry_from, muscle_from_row
+from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-import numpy as np  # noqa: E402
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.config import qrf_forces_N, rig_values  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row  # noqa: E402
-from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "emulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 P = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]

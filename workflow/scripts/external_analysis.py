@@ -1,26 +1,16 @@
 """Rules external_analysis, external_analysis_kappa: one external dataset through the
 pipeline's extraction, fit and figure (docs/external_data.md)."""
 
-import sys
 from pathlib import Path
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    import os
+import matplotlib.pyplot as plt
 
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import figures
+from qrmuscle.artefacts import write_parquet, write_png
+from qrmuscle.external import analyse, load_dataset
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(os.environ.get("QRM_RULE", "external_analysis_kappa"),
-                               dataset=os.environ.get("QRM_DATASET", "example_rig_qrm"))
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-import matplotlib.pyplot as plt  # noqa: E402
-
-from qrmuscle import figures  # noqa: E402
-from qrmuscle.artefacts import write_parquet, write_png  # noqa: E402
-from qrmuscle.external import analyse, load_dataset  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "external_analysis_kappa", dataset="example_rig_qrm")
 log = setup(snakemake)
 P = snakemake.params
 ds = load_dataset(Path(snakemake.input.dataset).parent)

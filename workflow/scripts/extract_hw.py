@@ -1,23 +1,15 @@
 """Rules extract_hw_qrf, extract_hw_qrm: operating points from the rig's recordings only."""
 
-import sys
-from pathlib import Path
-
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.extract import (  # noqa: E402
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.extract import (
     recordings_kappa_points,
     recordings_qrf_points,
     recordings_qrm_points,
 )
-from qrmuscle.smk import prov, setup  # noqa: E402
-from qrmuscle.theory import hyperbola_residual  # noqa: E402
+from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.theory import hyperbola_residual
 
+snakemake = snakemake_or_mock(globals(), "extract_hw_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 P = snakemake.params
 rec = read_parquet(snakemake.input.recordings)

@@ -1,19 +1,10 @@
 """Rule extract_qrm: v_max, F and kappa_v there, convergence points, kappa_v iso-points."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.extract import kappa_points, qrm_points
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.extract import kappa_points, qrm_points  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "extract_qrm", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
 traj = read_parquet(snakemake.input.trajectories)

@@ -1,19 +1,10 @@
 """Rule fit_hyperbolas: lmfit of Eq. 7 (kappa_v = 0, F_AE,max fixed) to each dataset."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.fit import fit_table
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.fit import fit_table  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "fit_hyperbolas", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
 datasets = {

@@ -18,25 +18,23 @@ identically (seeded) by running it again.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "workflow"))
+import numpy as np
+import yaml
 
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
-
-from qrmuscle.config import rig_values  # noqa: E402
-from qrmuscle.pipeline import (  # noqa: E402
+from qrmuscle.config import rig_values
+from qrmuscle.pipeline import (
     geometry_from,
     muscle_from_row,
     parameters_row,
     solver_from,
 )
-from qrmuscle.protocols import EVENT_VMAX, simulate_qrm  # noqa: E402
-from qrmuscle.records import qrm_trajectory_table  # noqa: E402
-from qrmuscle.rig import Rig, qrm_sweep  # noqa: E402
+from qrmuscle.protocols import EVENT_VMAX, simulate_qrm
+from qrmuscle.records import qrm_trajectory_table
+from qrmuscle.rig import Rig, qrm_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
 
 MUSCLE = "rat_gastrocnemius"
 RIG_MASSES_KG = [0.1, 0.3, 0.5, 0.7, 0.9]

@@ -1,22 +1,13 @@
 """Rules fig3_qrf, fig4_qrm, fig5_hw_trajectories, fig6_sim_trajectories, fig7_kappa."""
 
-import sys
-from pathlib import Path
+import matplotlib.pyplot as plt
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle import figures
+from qrmuscle.artefacts import read_parquet, write_png
+from qrmuscle.extract import recordings_signals
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-import matplotlib.pyplot as plt  # noqa: E402
-
-from qrmuscle import figures  # noqa: E402
-from qrmuscle.artefacts import read_parquet, write_png  # noqa: E402
-from qrmuscle.extract import recordings_signals  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "fig3_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 inp = {k: read_parquet(v) for k, v in snakemake.input.items()}
 par = inp.pop("parameters").iloc[0].to_dict()

@@ -1,19 +1,11 @@
 """Rule report_tables: the parameters, fits and reproduction table of one muscle as HTML
 tables for the Snakemake report (each with its provenance in a trailing comment)."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_text_artefact
+from qrmuscle.reproduction import html_table
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-from qrmuscle.artefacts import read_parquet, write_text_artefact  # noqa: E402
-from qrmuscle.reproduction import html_table  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "report_tables", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 muscle = snakemake.wildcards.muscle
 TITLES = {

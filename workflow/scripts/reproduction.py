@@ -1,18 +1,10 @@
 """Rule reproduction: SPEC section 6 numbers beside the pipeline's (Parquet and markdown)."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact
+from qrmuscle.reproduction import markdown, reproduction_table
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact  # noqa: E402
-from qrmuscle.reproduction import markdown, reproduction_table  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "reproduction", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 inp = {k: read_parquet(v) for k, v in snakemake.input.items()}
 par = inp["parameters"].iloc[0].to_dict()

@@ -1,22 +1,13 @@
 """Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force (Eq. 14)."""
 
-import sys
-from pathlib import Path
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.config import qrf_forces_N
+from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
+from qrmuscle.protocols import lane_params, simulate_qrf
+from qrmuscle.records import qrf_trajectory_table
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
-
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.config import qrf_forces_N  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from  # noqa: E402
-from qrmuscle.protocols import lane_params, simulate_qrf  # noqa: E402
-from qrmuscle.records import qrf_trajectory_table  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "simulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
 P = snakemake.params

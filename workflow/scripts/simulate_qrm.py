@@ -1,23 +1,14 @@
 """Rule simulate_qrm: isometric pre-phase, release, QR_M against each mass (Eqs. 13, 15)."""
 
-import sys
-from pathlib import Path
+import numpy as np
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle.artefacts import read_parquet, write_parquet
+from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
+from qrmuscle.protocols import simulate_qrm
+from qrmuscle.records import qrm_event_table, qrm_trajectory_table
+from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-import numpy as np  # noqa: E402
-
-from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from  # noqa: E402
-from qrmuscle.protocols import simulate_qrm  # noqa: E402
-from qrmuscle.records import qrm_event_table, qrm_trajectory_table  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "simulate_qrm", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
 P = snakemake.params

@@ -1,23 +1,14 @@
 """Rule sweep_chunk: QR_M operating points of one chunk of the mass sweep, with peak RSS."""
 
-import sys
-from pathlib import Path
+import resource
+import time
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet
+from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
+from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.sweep import chunk_masses_kg, qrm_sweep_points
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius", chunk="0")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-import resource  # noqa: E402
-import time  # noqa: E402
-
-from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet  # noqa: E402
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from  # noqa: E402
-from qrmuscle.smk import prov, setup  # noqa: E402
-from qrmuscle.sweep import chunk_masses_kg, qrm_sweep_points  # noqa: E402
-
+snakemake = snakemake_or_mock(globals(), "sweep_chunk", muscle="rat_gastrocnemius", chunk="0")
 log = setup(snakemake)
 t0 = time.perf_counter()
 P = snakemake.params

@@ -1,26 +1,19 @@
 """Rule sweep_gather: the chunk tables of the QR_M sweep, concatenated in chunk order."""
 
-import sys
 from pathlib import Path
 
-if "snakemake" not in globals():  # run on its own for debugging, see README
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from qrmuscle.mock import mock_snakemake
+import pandas as pd
 
-    snakemake = mock_snakemake(Path(__file__).stem, muscle="rat_gastrocnemius")
-sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
-
-import pandas as pd  # noqa: E402
-
-from qrmuscle.artefacts import (  # noqa: E402
+from qrmuscle.artefacts import (
     atomic_write_text,
     provenance,
     read_parquet,
     write_parquet,
 )
-from qrmuscle.smk import params_dict, setup  # noqa: E402
-from qrmuscle.sweep import gather  # noqa: E402
+from qrmuscle.smk import params_dict, setup, snakemake_or_mock, source_sha256
+from qrmuscle.sweep import gather
 
+snakemake = snakemake_or_mock(globals(), "sweep_gather", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 paths = list(snakemake.input.chunks)
 ids = [int(Path(p).name.split(".")[0]) for p in paths]
@@ -39,5 +32,6 @@ log.info("sweep: %d masses in %d chunks; per chunk wall %.3f..%.3f s, peak RSS m
 cfg = {"wildcards": dict(snakemake.wildcards.items()), **params_dict(snakemake)}
 inputs = {f"chunk_{i:06d}": p for i, p in sorted(zip(ids, paths))}
 write_parquet(snakemake.output.points, points,
-              provenance("sweep_qrm_points", snakemake.rule, cfg, inputs))
+              provenance("sweep_qrm_points", snakemake.rule, cfg, inputs,
+                         source_sha256=source_sha256(snakemake)))
 atomic_write_text(snakemake.output.resources, res.to_csv(sep="\t", index=False))
