@@ -41,10 +41,12 @@ def tiny_config() -> dict:
     return cfg
 
 
-def snakemake(workdir: Path, *args, check=True, timeout=600) -> subprocess.CompletedProcess:
-    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
+def snakemake(workdir: Path, *args, check=True, timeout=600, repo: Path = REPO,
+              env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run the Snakefile of ``repo`` (default: this checkout) in ``workdir``."""
+    cmd = [str(SNAKEMAKE), "--snakefile", str(repo / "Snakefile"), "--directory", str(workdir),
            *args]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
     if check and r.returncode != 0:
         raise AssertionError(f"{' '.join(cmd)} failed:\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}")
     return r

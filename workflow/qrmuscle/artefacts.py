@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import html
 import json
 import os
 import subprocess
@@ -256,7 +257,21 @@ def write_text_artefact(path, text: str, prov: dict) -> None:
     (Both formats hide the comment when rendered; ``read_provenance`` reads it back.)
     """
     doc = canonical_json(prov).replace("--", "\\u002d\\u002d")  # '--' may not occur in a comment
+    line = provenance_line(prov)
+    if Path(path).suffix == ".html" and "</body>" in text:
+        text = text.replace("</body>", f"<p><small>{html.escape(line)}</small></p>\n</body>", 1)
+    else:
+        text = text.rstrip("\n") + f"\n\n*{line}*\n"
     atomic_write_text(path, text.rstrip("\n") + f"\n\n{_PROV_OPEN}{doc}{_PROV_CLOSE}\n")
+
+
+def provenance_line(prov: dict) -> str:
+    """One visible line of a text artefact: which code made it (the whole document is hidden)."""
+    dirty = {True: "dirty working tree", False: "clean", None: "not in git"}[prov.get("dirty")]
+    source = (prov.get("source_sha256") or "none")[:12]
+    return (f"Provenance: rule {prov['rule']}, qrmuscle {prov['pipeline_version']}, "
+            f"git commit {(prov.get('git_commit') or 'none')[:12]} ({dirty}), "
+            f"library source sha256 {source}, config sha256 {prov['config_sha256'][:12]}.")
 
 
 def manifest_rows(paths) -> dict:

@@ -95,15 +95,18 @@ def all_outputs():
 
 
 def add_source_digests(workflow):
-    """Give every rule that runs code `params: source_sha256`, the digest of the library modules
+    """Give each code-running rule a `source_sha256` param, the digest of the library modules
     its script imports, transitively (qrmuscle.sources).  Params are one of Snakemake's default
     rerun triggers, so a changed module reruns exactly the rules whose code reaches it; the
     scripts record the digest in their artefacts' provenance.  `run:`/`shell:` rules get the
-    whole package's digest; rules that run nothing (aggregates such as `all`) get none."""
+    whole package's digest; rules that run nothing (aggregates such as `all`) get none.
+    """
     for r in workflow.rules:
         if r.script or r.notebook:
             base = Path(r.basedir.get_path_or_uri(secret_free=True))
-            digest = qrmuscle.sources.script_source_sha256(base / (r.script or r.notebook))
+            digest = qrmuscle.sources.script_source_sha256(
+                base / (r.script or r.notebook)
+            )
         elif r.shellcmd or (r.run_func is not None and not r.norun):
             digest = qrmuscle.sources.source_sha256(qrmuscle.sources.all_modules())
         else:

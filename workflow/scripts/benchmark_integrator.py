@@ -7,24 +7,24 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "benchmark")
 log = setup(snakemake)
-P = snakemake.params
-B = P.benchmark
-muscle = muscle_from_row(read_parquet(snakemake.input.parameters).iloc[0], P.model["q_AE"])
+params = snakemake.params
+bench = params.benchmark
+muscle = muscle_from_row(read_parquet(snakemake.input.parameters).iloc[0], params.model["q_AE"])
 table = run_benchmark(
     muscle,
-    geometry_from(P.model),
-    solver_from(P.solver),
-    P.t_release_s,
-    sizes=B["sizes"],
-    n_solve_ivp=B["n_solve_ivp"],
-    window_s=B["window_s"],
-    mass_fractions=B["mass_fractions"],
-    repeats=B["repeats"],
-    max_reference=B["max_reference"],
+    geometry_from(params.model),
+    solver_from(params.solver),
+    params.t_release_s,
+    sizes=bench["sizes"],
+    n_solve_ivp=bench["n_solve_ivp"],
+    window_s=bench["window_s"],
+    mass_fractions=bench["mass_fractions"],
+    repeats=bench["repeats"],
+    max_reference=bench["max_reference"],
     log=log.info,
 )
 text = format_table(table)
-log.info("integrator benchmark (%s, best of %d runs):\n%s", muscle.name, B["repeats"], text)
+log.info("integrator benchmark (%s, best of %d runs):\n%s", muscle.name, bench["repeats"], text)
 print(text, flush=True)
 # wall times are measurements: this table, unlike the pipeline's artefacts, differs run to run
 extra = {"speedup_per_condition": {str(n): s for n, s in speedups(table).items()}}

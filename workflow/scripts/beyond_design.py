@@ -10,21 +10,24 @@ from qrmuscle.pipeline import geometry_from, muscle_from_row
 from qrmuscle.rig import Rig
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
-snakemake = snakemake_or_mock(globals(), "beyond_design", muscle="rat_gastrocnemius", study="design")
+snakemake = snakemake_or_mock(
+    globals(), "beyond_design", muscle="rat_gastrocnemius", study="design"
+)
 log = setup(snakemake)
-P = snakemake.params
-S = P.study
+params = snakemake.params
+study = params.study
 par = read_parquet(snakemake.input.parameters).iloc[0]
-muscle = muscle_from_row(par, P.model["q_AE"])
-rig = Rig.from_config(rig_values(P.rig))
-protocol = {k: S[k] for k in ("t_release_s", "qrf_record_after_s", "qrm_record_after_s",
+muscle = muscle_from_row(par, params.model["q_AE"])
+rig = Rig.from_config(rig_values(params.rig))
+protocol = {k: study[k] for k in ("t_release_s", "qrf_record_after_s", "qrm_record_after_s",
                               "qrf_steps", "qrm_masses_kg", "repeats", "plant_step_s")}
-protocol.update(t_eval_s=P.t_eval_s, force_min_N=P.force_min_N)
-factors = dict(S["factors"])
+protocol.update(t_eval_s=params.t_eval_s, force_min_N=params.force_min_N)
+factors = dict(study["factors"])
 lv = design.levels(factors, rig, muscle)
-parts = [design.run_rate(lv, rate, muscle, geometry_from(P.model), rig, protocol, P.extract,
-                         P.fit, P.seed, log=log.info)
+parts = [design.run_rate(lv, rate, muscle, geometry_from(params.model), rig, protocol,
+                         params.extract, params.fit, params.seed, log=log.info)
          for rate in design.study_rates(factors, rig.control_rate_Hz)]
 table = design.order_table(pd.concat(parts, ignore_index=True), design.FACTORS)
-write_parquet(snakemake.output.table, table, prov(snakemake, "design_sensitivity", seed=P.seed))
+write_parquet(snakemake.output.table, table,
+              prov(snakemake, "design_sensitivity", seed=params.seed))
 log.info("%d rows", len(table))

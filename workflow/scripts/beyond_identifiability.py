@@ -9,15 +9,15 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "beyond_identifiability", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]
 qrf_pts = read_parquet(snakemake.input.qrf_points)
 qrm_pts = read_parquet(snakemake.input.qrm_points)
 parts = [
-    idf.study(par, P.model, P.solver, P.t_release_s, P.t_eval_s, P.force_min_N,
-              P.identifiability, source, qrf_pts, qrm_pts, log=log.info)
+    idf.study(par, params.model, params.solver, params.t_release_s, params.t_eval_s,
+              params.force_min_N, params.identifiability, source, qrf_pts, qrm_pts, log=log.info)
     for source in ("sim", "hw")
 ]
 table = pd.concat(parts, ignore_index=True)
 write_parquet(snakemake.output.table, table,
-              prov(snakemake, "identifiability", seed=P.identifiability["seed"]))
+              prov(snakemake, "identifiability", seed=params.identifiability["seed"]))

@@ -8,13 +8,13 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "beyond_manifold", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]
-muscle = muscle_from_row(par, P.model["q_AE"])
-M = P.manifold
-pts = simulate_manifold(muscle, geometry_from(P.model), solver_from(P.solver), M["masses_kg"],
-                        M["load_fractions"], P.t_release_s, M["convergence_tolerance"],
-                        M["t_max_s"])
+muscle = muscle_from_row(par, params.model["q_AE"])
+manifold = params.manifold
+pts = simulate_manifold(muscle, geometry_from(params.model), solver_from(params.solver),
+                        manifold["masses_kg"], manifold["load_fractions"], params.t_release_s,
+                        manifold["convergence_tolerance"], manifold["t_max_s"])
 log.info("%d conditions; kappa_v at v_max from %.3g to %.3g; max |Eq. 7 residual| %.3g",
          len(pts), pts["kappa_at_vmax"].min(), pts["kappa_at_vmax"].max(),
          abs(pts["hyperbola_residual"]).max())

@@ -14,28 +14,29 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "calibrate_rig", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]
-muscle = muscle_from_row(par, P.model["q_AE"])
+muscle = muscle_from_row(par, params.model["q_AE"])
 ctx = dict(
-    muscle=muscle, geometry=geometry_from(P.model),
-    forces_N=qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"]),
-    masses_kg=np.asarray(P.masses_kg), qrf_repeats=P.search["qrf_repeats"],
-    qrm_repeats=P.search["qrm_repeats"], t_release_s=P.t_release_s,
-    t_eval_s=P.qrf["t_eval_s"], qrf_after_s=P.hw["qrf_record_after_s"],
-    qrm_after_s=P.hw["qrm_record_after_s"], filt=P.extract,
-    conv_window_s=P.extract["convergence_window_s"], fit_cfg=P.fit, seed=P.hw["seed"],
+    muscle=muscle, geometry=geometry_from(params.model),
+    forces_N=qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"]),
+    masses_kg=np.asarray(params.masses_kg), qrf_repeats=params.search["qrf_repeats"],
+    qrm_repeats=params.search["qrm_repeats"], t_release_s=params.t_release_s,
+    t_eval_s=params.qrf["t_eval_s"], qrf_after_s=params.hw["qrf_record_after_s"],
+    qrm_after_s=params.hw["qrm_record_after_s"], filt=params.extract,
+    conv_window_s=params.extract["convergence_window_s"], fit_cfg=params.fit,
+    seed=params.hw["seed"],
 )
-base = rig_values(P.hw["rig"])
+base = rig_values(params.hw["rig"])
 history, best, best_row = calibrate.search(
-    base, ctx, list(calibrate.BOUNDS), n_lhs=P.search["n_lhs"],
-    n_nelder_mead=P.search["n_nelder_mead"], seed=P.hw["seed"], workers=snakemake.threads,
+    base, ctx, list(calibrate.BOUNDS), n_lhs=params.search["n_lhs"],
+    n_nelder_mead=params.search["n_nelder_mead"], seed=params.hw["seed"], workers=snakemake.threads,
     log=log.info,
 )
 hist = pd.DataFrame(history)
 hist["error"] = hist["error"].astype(str)
-write_parquet(snakemake.output.search, hist, prov(snakemake, "calibration", seed=P.hw["seed"]))
-rig = {k: dict(v) for k, v in P.hw["rig"].items()}
+write_parquet(snakemake.output.search, hist, prov(snakemake, "calibration", seed=params.hw["seed"]))
+rig = {k: dict(v) for k, v in params.hw["rig"].items()}
 for k, v in best.items():
     rig[k]["value"] = float(f"{v:.4g}")
 lines = ["# Calibrated rig values (rule calibrate_rig); paste under hw.rig in config.yaml.",

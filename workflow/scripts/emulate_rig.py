@@ -10,19 +10,20 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "emulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]
-muscle = muscle_from_row(par, P.model["q_AE"])
-geometry = geometry_from(P.model)
-rig = Rig.from_config(rig_values(P.rig))
-if P.kind == "qrf":
-    forces = qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"])
-    table, _ = qrf_sweep(muscle, geometry, rig, forces, P.qrf["repeats"], P.t_release_s,
-                         P.record_after_s, P.seed)
+muscle = muscle_from_row(par, params.model["q_AE"])
+geometry = geometry_from(params.model)
+rig = Rig.from_config(rig_values(params.rig))
+if params.kind == "qrf":
+    forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
+    table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"], params.t_release_s,
+                         params.record_after_s, params.seed)
     kind = "hw_qrf_recordings"
 else:
-    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(P.masses_kg), P.repeats,
-                         P.t_release_s, P.record_after_s, P.seed)
+    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.masses_kg), params.repeats,
+                         params.t_release_s, params.record_after_s, params.seed)
     kind = "hw_qrm_recordings"
-log.info("%s: %d runs, %d samples", P.kind, int(table["run_id"].max()) + 1, table["run_id"].size)
-write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=P.seed))
+log.info("%s: %d runs, %d samples", params.kind, int(table["run_id"].max()) + 1,
+         table["run_id"].size)
+write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=params.seed))

@@ -12,9 +12,10 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "external_analysis_kappa", dataset="example_rig_qrm")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 ds = load_dataset(Path(snakemake.input.dataset).parent)
-out = analyse(ds, P.extract, P.t_eval_s, P.kappa_targets, P.kappa_min_speed_m_s, P.fit)
+out = analyse(ds, params.extract, params.t_eval_s, params.kappa_targets,
+              params.kappa_min_speed_m_s, params.fit)
 log.info("%s: %s %s, %d runs\n%s\n%s", ds.name, ds.kind, ds.protocol, len(ds.runs),
          out["points"].to_string(), out["fits"].to_string())
 write_parquet(snakemake.output.points, out["points"], prov(snakemake, "external_points"))

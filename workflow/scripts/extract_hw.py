@@ -11,16 +11,17 @@ from qrmuscle.theory import hyperbola_residual
 
 snakemake = snakemake_or_mock(globals(), "extract_hw_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-P = snakemake.params
+params = snakemake.params
 rec = read_parquet(snakemake.input.recordings)
 m = snakemake.wildcards.muscle
-if P.kind == "qrf":
-    pts = recordings_qrf_points(rec, P.t_eval_s, P.extract, where=f"{m}: hw QR_F")
+if params.kind == "qrf":
+    pts = recordings_qrf_points(rec, params.t_eval_s, params.extract, where=f"{m}: hw QR_F")
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrf_points"))
 else:
-    pts = recordings_qrm_points(rec, P.extract, P.extract["convergence_window_s"],
+    pts = recordings_qrm_points(rec, params.extract, params.extract["convergence_window_s"],
                                 where=f"{m}: hw QR_M")
-    kap = recordings_kappa_points(rec, P.extract, P.kappa_targets, P.kappa_min_speed_m_s,
+    kap = recordings_kappa_points(rec, params.extract, params.kappa_targets,
+                                  params.kappa_min_speed_m_s,
                                   where=f"{m}: hw QR_M")
     par = read_parquet(snakemake.input.parameters).iloc[0]
     # scatter of the rig's iso-points about the hyperbola Eq. 7 predicts for their kappa_v

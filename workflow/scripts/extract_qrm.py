@@ -9,9 +9,9 @@ log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
 traj = read_parquet(snakemake.input.trajectories)
 events = read_parquet(snakemake.input.events)
-P = snakemake.params
-pts = qrm_points(events, traj, par, snakemake.wildcards.muscle, P.convergence_tolerance)
-kap = kappa_points(events, par, P.kappa_min_speed_m_s)
+params = snakemake.params
+pts = qrm_points(events, traj, par, snakemake.wildcards.muscle, params.convergence_tolerance)
+kap = kappa_points(events, par, params.kappa_min_speed_m_s)
 log.info("%d QR_M points, %d kappa_v iso-points (max |residual| %.3g)", len(pts), len(kap),
          float(abs(kap["hyperbola_residual"]).max()) if len(kap) else float("nan"))
 write_parquet(snakemake.output.points, pts, prov(snakemake, "sim_qrm_points"))

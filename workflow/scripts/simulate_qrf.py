@@ -10,16 +10,17 @@ from qrmuscle.smk import prov, setup, snakemake_or_mock
 snakemake = snakemake_or_mock(globals(), "simulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 par = read_parquet(snakemake.input.parameters).iloc[0]
-P = snakemake.params
-muscle = muscle_from_row(par, P.model["q_AE"])
-geometry = geometry_from(P.model)
-forces = qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"])
+params = snakemake.params
+muscle = muscle_from_row(par, params.model["q_AE"])
+geometry = geometry_from(params.model)
+forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
 res = simulate_qrf(
-    muscle, geometry, solver_from(P.solver), forces, P.t_release_s, P.qrf["t_eval_s"], P.output["dt_s"],
-    dt_pre_s=P.output["prephase_dt_s"],
+    muscle, geometry, solver_from(params.solver), forces_N, params.t_release_s,
+    params.qrf["t_eval_s"], params.output["dt_s"],
+    dt_pre_s=params.output["prephase_dt_s"],
 )
-p_full = lane_params(muscle, geometry, forces.size)
-log.info("QR_F: %d forces, velocity range %.6g .. %.6g m/s", forces.size,
+p_full = lane_params(muscle, geometry, forces_N.size)
+log.info("QR_F: %d forces_N, velocity range %.6g .. %.6g m/s", forces_N.size,
          res.velocity_m_s.min(), res.velocity_m_s.max())
 write_parquet(
     snakemake.output.trajectories,

@@ -11,24 +11,24 @@ from qrmuscle.sweep import chunk_masses_kg, qrm_sweep_points
 snakemake = snakemake_or_mock(globals(), "sweep_chunk", muscle="rat_gastrocnemius", chunk="0")
 log = setup(snakemake)
 t0 = time.perf_counter()
-P = snakemake.params
-S = P.sweep
+params = snakemake.params
+sweep = params.sweep
 chunk = int(snakemake.wildcards.chunk)
-muscle = muscle_from_row(read_parquet(snakemake.input.parameters).iloc[0], P.model["q_AE"])
-masses = chunk_masses_kg(muscle.F_max_N, S["n_conditions"], S["mass_fraction_min"],
-                         S["mass_fraction_max"], S["chunk_size"], chunk)
+muscle = muscle_from_row(read_parquet(snakemake.input.parameters).iloc[0], params.model["q_AE"])
+masses_kg = chunk_masses_kg(muscle.F_max_N, sweep["n_conditions"], sweep["mass_fraction_min"],
+                         sweep["mass_fraction_max"], sweep["chunk_size"], chunk)
 points = qrm_sweep_points(
-    muscle, geometry_from(P.model), solver_from(P.solver), masses, P.t_release_s,
-    P.qrm["convergence_tolerance"], P.qrm["t_max_s"],
+    muscle, geometry_from(params.model), solver_from(params.solver), masses_kg, params.t_release_s,
+    params.qrm["convergence_tolerance"], params.qrm["t_max_s"],
 )
 write_parquet(snakemake.output.points, points, prov(snakemake, "sweep_qrm_chunk"))
 wall_s = time.perf_counter() - t0
 peak_rss_MiB = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-log.info("chunk %d: %d masses %.6g..%.6g kg, wall %.3f s, peak RSS %.1f MiB", chunk,
-         masses.size, masses[0], masses[-1], wall_s, peak_rss_MiB)
+log.info("chunk %d: %d masses_kg %.6g..%.6g kg, wall %.3f s, peak RSS %.1f MiB", chunk,
+         masses_kg.size, masses_kg[0], masses_kg[-1], wall_s, peak_rss_MiB)
 # measurements (vary run to run) go to a side table, not into the deterministic artefact
 atomic_write_text(
     snakemake.output.resources,
     "chunk\tn_conditions\twall_s\tpeak_rss_MiB\n"
-    f"{chunk}\t{masses.size}\t{wall_s:.3f}\t{peak_rss_MiB:.1f}\n",
+    f"{chunk}\t{masses_kg.size}\t{wall_s:.3f}\t{peak_rss_MiB:.1f}\n",
 )

@@ -1,0 +1,191 @@
+"""Code changes rerun what they change (issue 12): each rule depends on the library modules its
+script imports, and every artefact records that source's digest and whether the tree was dirty.
+
+The workflow runs from a copy of this checkout made into its own git repository, so the tests
+can edit library modules and commit without touching the checkout; the copy's library is put
+first on PYTHONPATH (the guard in common.smk accepts it because it is the copy's own).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from pipeline_helpers import REPO, make_workdir, planned_jobs, snakemake
+from qrmuscle.artefacts import read_provenance
+from qrmuscle.sources import module_closure, script_source_sha256
+
+M = "tiny_muscle"
+GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org",
+       "-c", "commit.gpgsign=false"]
+
+# Rules of the tiny run whose script reaches qrmuscle.figures (plot_figure.py, beyond_figure.py,
+# external_analysis.py), and the manifest, whose inputs (the re-drawn PNGs' provenance) change.
+FIGURE_EDIT = {"fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectories",
+               "fig7_kappa", "beyond_figures", "external_analysis", "external_analysis_kappa",
+               "manifest", "all"}
+# A theory edit reaches every rule that runs library code: derive_parameters and all that
+# follows it, and the external-data rules (they import theory directly, through extract and fit).
+THEORY_EDIT = {"derive_parameters", "simulate_qrf", "simulate_qrm", "extract_qrf", "extract_qrm",
+               "emulate_qrf", "emulate_qrm", "extract_hw_qrf", "extract_hw_qrm", "fit_hyperbolas",
+               "reproduction", "report_tables", "beyond_manifold", "beyond_identifiability",
+               "beyond_design", "external_analysis", "external_analysis_kappa",
+               } | FIGURE_EDIT
+NO_FIGURE_RERUN = ("derive_parameters", "simulate_", "emulate_", "extract_", "fit_", "beyond_m",
+                   "beyond_i", "beyond_d")
+
+
+def _copy_checkout(dest: Path) -> Path:
+    """The files git would commit from this checkout (tracked and untracked-not-ignored)."""
+    files = subprocess.run(["git", "-C", str(REPO), "ls-files", "-co", "--exclude-standard", "-z"],
+                           capture_output=True, text=True, check=True).stdout.split("\0")
+    for rel in filter(None, files):
+        src = REPO / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    return dest
+
+
+def _commit(repo: Path, message: str) -> str:
+    subprocess.run([*GIT, "-C", str(repo), "add", "-A"], check=True, capture_output=True)
+    subprocess.run([*GIT, "-C", str(repo), "commit", "-q", "-m", message], check=True,
+                   capture_output=True)
+    return subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+@pytest.fixture(scope="module")
+def clean_run(tmp_path_factory):
+    """A finished tiny run from a clean commit of a copy of this checkout."""
+    repo = _copy_checkout(tmp_path_factory.mktemp("repo"))
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    commit = _commit(repo, "copy")
+    env = {**os.environ, "PYTHONPATH": str(repo / "workflow")}
+    wd = make_workdir(tmp_path_factory.mktemp("wd"))
+    snakemake(wd, "-j2", repo=repo, env=env)
+    return repo, wd, env, commit
+
+
+def _artefacts(wd: Path):
+    res = wd / "results"
+    return sorted(p for p in res.rglob("*") if p.is_file()
+                  and p.relative_to(res).parts[0] not in ("logs", "benchmarks"))
+
+
+def _plan(repo, wd, env) -> set:
+    r = snakemake(wd, "-n", "-j1", repo=repo, env=env)
+    return set(planned_jobs(r.stdout + r.stderr))
+
+
+class _Appended:
+    """Append a harmless function to a library module of the copy; restore it afterwards."""
+
+    def __init__(self, repo: Path, module: str):
+        self.path = repo / "workflow" / "qrmuscle" / f"{module}.py"
+
+    def __enter__(self):
+        self.original = self.path.read_bytes()
+        self.path.write_bytes(self.original + b"\n\ndef _added_by_a_test():\n    return None\n")
+        return self
+
+    def __exit__(self, *exc):
+        self.path.write_bytes(self.original)
+
+
+def test_clean_commit_is_recorded_clean_with_each_rules_source_digest(clean_run):
+    repo, wd, env, commit = clean_run
+    package = repo / "workflow" / "qrmuscle"
+    scripts = repo / "workflow" / "scripts"
+    files = _artefacts(wd)
+    assert files
+    for p in files:
+        prov = read_provenance(p)
+        assert prov["git_commit"] == commit and prov["dirty"] is False, (p, prov["dirty"])
+        assert len(prov["source_sha256"]) == 64, p
+    # the digest is that of the modules the rule's script imports, not of the whole package
+    par = read_provenance(wd / "results" / M / "parameters.parquet")["source_sha256"]
+    fig = read_provenance(wd / "results" / M / "figures" / "fig3_qrf.png")["source_sha256"]
+    assert par == script_source_sha256(scripts / "derive_parameters.py", package)
+    assert fig == script_source_sha256(scripts / "plot_figure.py", package)
+    assert par != fig
+    assert "qrmuscle.figures" in module_closure(scripts / "plot_figure.py", package)
+    assert "qrmuscle.figures" not in module_closure(scripts / "derive_parameters.py", package)
+
+
+def test_a_finished_run_has_nothing_to_do(clean_run):
+    repo, wd, env, _ = clean_run
+    assert _plan(repo, wd, env) == set()
+
+
+def test_a_theory_edit_reruns_derive_parameters_and_what_follows(clean_run):
+    repo, wd, env, _ = clean_run
+    with _Appended(repo, "theory"):
+        assert _plan(repo, wd, env) == THEORY_EDIT
+    assert _plan(repo, wd, env) == set()  # content, not mtime: the restored file reruns nothing
+
+
+def test_a_figures_edit_reruns_the_figures_only_and_records_a_dirty_tree(clean_run):
+    repo, wd, env, commit = clean_run
+    sim = wd / "results" / M / "sim" / "qrm_points.parquet"
+    fig = wd / "results" / M / "figures" / "fig7_kappa.png"
+    sim_bytes, fig_source = sim.read_bytes(), read_provenance(fig)["source_sha256"]
+    with _Appended(repo, "figures"):
+        jobs = _plan(repo, wd, env)
+        assert jobs == FIGURE_EDIT
+        assert not [r for r in jobs if r.startswith(NO_FIGURE_RERUN)], jobs
+        snakemake(wd, "-j2", repo=repo, env=env)
+    prov = read_provenance(fig)
+    assert prov["dirty"] is True and prov["git_commit"] == commit
+    assert prov["source_sha256"] != fig_source
+    assert sim.read_bytes() == sim_bytes  # not rerun: still the clean commit's artefact
+    assert read_provenance(sim)["dirty"] is False
+    # the restored module is the committed one again: the figures rerun back to clean bytes
+    assert _plan(repo, wd, env) == FIGURE_EDIT
+    snakemake(wd, "-j2", repo=repo, env=env)
+    prov = read_provenance(fig)
+    assert prov["dirty"] is False and prov["source_sha256"] == fig_source
+
+
+def test_another_checkouts_library_is_refused_at_parse_time(clean_run, tmp_path):
+    repo, wd, env, _ = clean_run
+    other = {**env, "PYTHONPATH": str(REPO / "workflow")}  # this checkout's library, not the copy's
+    r = snakemake(wd, "-n", "-j1", repo=repo, env=other, check=False)
+    out = r.stdout + r.stderr
+    assert r.returncode != 0
+    assert str(REPO / "workflow" / "qrmuscle") in out and str(repo / "workflow" / "qrmuscle") in out
+    assert "pip install -e ." in out
+
+
+def _requirement_lines(text: str, item_prefix: str = "") -> list[str]:
+    out = []
+    for line in text.splitlines():
+        line = line.strip()
+        if item_prefix:
+            if not line.startswith(item_prefix):
+                continue
+            line = line[len(item_prefix):]
+        if line and not line.startswith("#"):
+            out.append(line)
+    return out
+
+
+def test_the_package_is_installed_from_this_checkout_with_one_version():
+    from importlib import metadata
+
+    import qrmuscle
+
+    assert Path(qrmuscle.__file__).resolve().parent == REPO / "workflow" / "qrmuscle"
+    assert metadata.version("qrmuscle") == qrmuscle.__version__
+
+
+def test_conda_env_has_the_same_pins_as_environment_txt():
+    pins = _requirement_lines((REPO / "environment.txt").read_text())
+    conda = (REPO / "workflow" / "envs" / "pipeline.yaml").read_text()
+    conda_pins = _requirement_lines(conda.split("  - pip:\n", 1)[1], "- ")
+    assert pins[-1] == "-e ." and conda_pins[-1] == "-e ../.."  # the library, last
+    assert pins[:-1] == conda_pins[:-1]
