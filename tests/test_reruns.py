@@ -23,18 +23,16 @@ M = "tiny_muscle"
 GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org",
        "-c", "commit.gpgsign=false"]
 
-# Rules of the tiny run whose script reaches qrmuscle.figures (plot_figure.py, beyond_figure.py,
-# external_analysis.py), and the manifest, whose inputs (the re-drawn PNGs' provenance) change.
+# Rules of the tiny run (it has no external datasets) whose script reaches qrmuscle.figures
+# (plot_figure.py, beyond_figure.py), and the manifest, whose inputs (the re-drawn PNGs, their
+# provenance) change.
 FIGURE_EDIT = {"fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectories",
-               "fig7_kappa", "beyond_figures", "external_analysis", "external_analysis_kappa",
-               "manifest", "all"}
-# A theory edit reaches every rule that runs library code: derive_parameters and all that
-# follows it, and the external-data rules (they import theory directly, through extract and fit).
+               "fig7_kappa", "beyond_figures", "manifest", "all"}
+# A theory edit: derive_parameters and everything that follows it.
 THEORY_EDIT = {"derive_parameters", "simulate_qrf", "simulate_qrm", "extract_qrf", "extract_qrm",
                "emulate_qrf", "emulate_qrm", "extract_hw_qrf", "extract_hw_qrm", "fit_hyperbolas",
                "reproduction", "report_tables", "beyond_manifold", "beyond_identifiability",
-               "beyond_design", "external_analysis", "external_analysis_kappa",
-               } | FIGURE_EDIT
+               "beyond_design"} | FIGURE_EDIT
 NO_FIGURE_RERUN = ("derive_parameters", "simulate_", "emulate_", "extract_", "fit_", "beyond_m",
                    "beyond_i", "beyond_d")
 
