@@ -6,9 +6,14 @@ from pathlib import Path
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-import qrmuscle.sources
-
 # The library must be this checkout's (installed by `pip install -e .`), never another one's.
+try:
+    import qrmuscle.sources
+except ImportError as e:
+    raise WorkflowError(
+        f"cannot import this workflow's library qrmuscle ({e}); install it into this "
+        f"environment (from {workflow.basedir}: pip install -e .)"
+    )
 _mismatch = qrmuscle.sources.checkout_mismatch(
     Path(workflow.basedir) / "workflow" / "qrmuscle"
 )
