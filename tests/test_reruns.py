@@ -187,3 +187,27 @@ def test_conda_env_has_the_same_pins_as_environment_txt():
     conda_pins = _requirement_lines(conda.split("  - pip:\n", 1)[1], "- ")
     assert pins[-1] == "-e ." and conda_pins[-1] == "-e ../.."  # the library, last
     assert pins[:-1] == conda_pins[:-1]
+
+
+def test_the_digest_follows_imports_transitively_and_nothing_else(tmp_path):
+    pkg = tmp_path / "qrmuscle"
+    pkg.mkdir()
+    files = {
+        "__init__.py": "__version__ = '1'\n",
+        "a.py": "from .b import g\nfrom . import __version__\n",
+        "b.py": "def g():\n    from . import c  # function-local: still a dependency\n",
+        "c.py": "import numpy\n",
+        "unused.py": "x = 1\n",
+        "mock.py": "from .unused import x\n",  # the debugging fallback: never a dependency
+    }
+    for name, text in files.items():
+        (pkg / name).write_text(text)
+    script = tmp_path / "script.py"
+    script.write_text("import os\nfrom qrmuscle.a import g\nfrom qrmuscle.mock import x\n")
+    assert module_closure(script, pkg) == ["qrmuscle", "qrmuscle.a", "qrmuscle.b", "qrmuscle.c"]
+    before = script_source_sha256(script, pkg)
+    (pkg / "unused.py").write_text("x = 2\n")
+    (pkg / "mock.py").write_text("x = 3\n")
+    assert script_source_sha256(script, pkg) == before
+    (pkg / "c.py").write_text("import numpy\n\n\ndef h():\n    return 1\n")
+    assert script_source_sha256(script, pkg) != before

@@ -71,15 +71,16 @@ def imported_modules(path, importer: str = "", package_dir: Path = PACKAGE_DIR) 
 
 def module_closure(script, package_dir: Path = PACKAGE_DIR) -> list[str]:
     """Every library module the script reaches through imports, transitively, sorted."""
-    todo = list(imported_modules(script, package_dir=package_dir))
+    todo = list(imported_modules(script, package_dir=package_dir) - NOT_RESULTS)
     seen = set()
     while todo:
         name = todo.pop()
         if name in seen:
             continue
         seen.add(name)
-        todo += imported_modules(module_file(name, package_dir), name, package_dir) - seen
-    return sorted(seen - NOT_RESULTS)
+        found = imported_modules(module_file(name, package_dir), name, package_dir)
+        todo += found - seen - NOT_RESULTS  # what only the fallback imports is no dependency
+    return sorted(seen)
 
 
 def all_modules(package_dir: Path = PACKAGE_DIR) -> list[str]:

@@ -103,16 +103,17 @@ def add_source_digests(workflow):
     """Give each code-running rule a `source_sha256` param, the digest of the library modules
     its script imports, transitively (qrmuscle.sources).  Params are one of Snakemake's default
     rerun triggers, so a changed module reruns exactly the rules whose code reaches it; the
-    scripts record the digest in their artefacts' provenance.  `run:`/`shell:` rules get the
-    whole package's digest; rules that run nothing (aggregates such as `all`) get none.
+    scripts record the digest in their artefacts' provenance.  `run:`/`shell:` rules (and a
+    script path computed per job) get the whole package's digest; rules that run nothing
+    (aggregates such as `all`) get none.
     """
     for r in workflow.rules:
-        if r.script or r.notebook:
+        if isinstance(r.script or r.notebook, str):
             base = Path(r.basedir.get_path_or_uri(secret_free=True))
             digest = qrmuscle.sources.script_source_sha256(
                 base / (r.script or r.notebook)
             )
-        elif r.shellcmd or (r.run_func is not None and not r.norun):
+        elif r.script or r.notebook or r.shellcmd or (r.run_func and not r.norun):
             digest = qrmuscle.sources.source_sha256(qrmuscle.sources.all_modules())
         else:
             continue
