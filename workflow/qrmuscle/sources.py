@@ -11,6 +11,7 @@ module reruns exactly the rules whose code reaches it; artefacts record it in th
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 from pathlib import Path
 
@@ -42,6 +43,21 @@ def _absolute(node: ast.ImportFrom, importer: str, is_package: bool) -> str:
     return f"{base}.{node.module}" if node.module else base
 
 
+@functools.lru_cache(maxsize=256)
+def _imported_names(text: str, importer: str, is_package: bool) -> frozenset:
+    """Every name an import statement of the source ``text`` binds or reaches (cached: the
+    workflow asks once per rule, and most rules share most modules)."""
+    names = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            mod = _absolute(node, importer, is_package)
+            names.add(mod)
+            names.update(f"{mod}.{alias.name}" for alias in node.names)  # submodules, if any
+    return frozenset(names)
+
+
 def imported_modules(path, importer: str = "", package_dir: Path = PACKAGE_DIR) -> set[str]:
     """Library modules that the file at ``path`` imports directly (with their parent packages).
 
@@ -49,16 +65,7 @@ def imported_modules(path, importer: str = "", package_dir: Path = PACKAGE_DIR) 
     imports); a script outside the package has none.
     """
     path = Path(path)
-    tree = ast.parse(path.read_text(), filename=str(path))
-    is_package = path.name == "__init__.py"
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            mod = _absolute(node, importer, is_package)
-            names.add(mod)
-            names.update(f"{mod}.{alias.name}" for alias in node.names)  # submodules, if any
+    names = _imported_names(path.read_text(), importer, path.name == "__init__.py")
     out = set()
     for name in names:
         parts = name.split(".")
