@@ -18,6 +18,10 @@ qrf:
   steps: 19
   t_eval_s: 0.5           # velocity read 0.5 s after release
   repeats: 10             # repeats per force on the emulated hardware
+  # load side of the simulated QR_F: the external force is a source with a first-order lag
+  # (a current-controlled load motor), so F_SE relaxes from the isometric force to F_ext and the
+  # velocity 0.5 s after release is read from the integrated state (README, decisions)
+  load_bandwidth_Hz: 1000.0  # paper Sect. 2.4: current controller bandwidth ~1 kHz (as hw.rig.motor2_bandwidth_Hz)
 
 qrm:
   # 24 masses, weights from 3.7 % to 88 % of F_max_N (limit: 13.39 N / 9.81 m/s^2 = 1.365 kg)
@@ -27,6 +31,8 @@ qrm:
   kappa_min_speed_m_s: 1.0e-4   # kappa_v = 1 - v1/v2 is undefined at v2 = 0 (release instant)
   convergence_tolerance: 0.01   # end point within 1 % of the kappa_v = 0 hyperbola
   t_max_s: 120.0                # safety cap; runs stop when converged (seconds, see README)
+  convergence_horizon_s: 5.0    # convergence judged at this fixed time after release, without
+                                # the stop event (the default masses stop by 1.9 s; README)
 
 solver:                   # Dormand-Prince 5(4), the paper's ode45 tolerances
   rtol: 1.0e-7
@@ -50,7 +56,9 @@ fit:                      # physical bounds of the free damper parameters in Eq.
                           # bound, dof >= 1); the paper's weakest hardware fit has 0.80
 
 hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2.4)
-  seed: 20120211          # one seed for all sensor noise and run-to-run variation
+  # report seeds: the default run emulates the rig once per seed; hardware rows are medians
+  # over them. Disjoint from calibration.seeds, so no row is judged on the noise it was tuned on
+  seeds: [1, 2, 3, 4, 5]
   qrm_repeats: 3          # repeats per mass (QR_F repeats: qrf.repeats)
   # masses for the rig: its isometric force is F_AE,max less the motor's static friction,
   # so the heaviest simulated weights would hardly move it (see README)
@@ -90,6 +98,11 @@ extract:                  # how velocities are read off recordings (hardware and
   velocity_window_s: 0.011  # Savitzky-Golay window (11 samples at 1 kHz)
   velocity_polyorder: 3
   convergence_window_s: 0.2 # convergence point: means over the recording's last 0.2 s
+  peak_rel_height: 0.5      # a velocity maximum (Fig. 5) counts if it reaches this fraction of
+  peak_rel_prominence: 0.1  # the absolute one and stands out by this fraction of it (find_peaks)
+
+calibration:              # the rig calibration (rule calibrate_rig, docs/calibration.md)
+  seeds: [20120211]       # the noise the shipped hw.rig values were searched on (not hw.seeds)
 
 beyond:                   # studies beyond the paper (docs/beyond.md); larger grids: design_full
   manifold:               # quick releases against a mass plus a constant force F_load

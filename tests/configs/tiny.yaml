@@ -19,7 +19,7 @@ output:
   dt_s: 0.001
   prephase_dt_s: 0.05
 hw:
-  seed: 7
+  seeds: [7, 8, 9, 10, 11]
   qrm_repeats: 2
   qrm_masses_kg: [0.1, 0.4]
   qrm_record_after_s: 1.5

@@ -24,20 +24,22 @@ from . import __version__
 # Schema version per kind of artefact; bump when its columns change.
 SCHEMA_VERSIONS = {
     "parameters": 1,
-    "sim_qrf_trajectories": 1,
+    "sim_qrf_trajectories": 2,  # 2: load dynamics (velocity from the integrated state)
     "sim_qrf_points": 1,
     "sim_qrm_trajectories": 1,
     "sim_qrm_events": 1,
     "sim_qrm_points": 1,
+    "sim_qrm_convergence": 1,
     "sim_kappa_points": 1,
-    "hw_qrf_recordings": 1,
-    "hw_qrm_recordings": 1,
-    "hw_qrf_points": 1,
-    "hw_qrm_points": 1,
-    "hw_kappa_points": 2,  # 2: hyperbola_residual column
+    "hw_qrf_recordings": 2,  # 2: seed column (one block per report seed)
+    "hw_qrm_recordings": 2,  # 2: seed column
+    "hw_qrf_points": 2,  # 2: seed column
+    "hw_qrm_points": 2,  # 2: seed column
+    "hw_kappa_points": 3,  # 2: hyperbola_residual column; 3: seed column
     "calibration": 1,
     "fits": 1,
-    "reproduction": 2,  # 2: paper_muscle column
+    "seed_fits": 1,
+    "reproduction": 3,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note
     "figure": 1,
     "manifest": 1,
     "table_markdown": 1,

@@ -80,7 +80,20 @@ def cross_field_errors(config) -> list[str]:
             errs.append(f"fit.{key} = {b}: lower bound must be below upper bound")
     errs += _beyond_errors(config)
     errs += _sweep_errors(config)
+    errs += _seed_errors(config)
     return errs
+
+
+def _seed_errors(config) -> list[str]:
+    """Report seeds (hw.seeds) and calibration seeds (calibration.seeds) share no value: a
+    hardware row judged on the noise the calibration was tuned on is in-sample."""
+    hw = config.get("hw", {}).get("seeds") or []
+    cal = config.get("calibration", {}).get("seeds") or []
+    common = sorted(set(hw) & set(cal))
+    if common:
+        return [f"hw.seeds = {hw} and calibration.seeds = {cal} share {common}: the report "
+                "seeds must be disjoint from the calibration seeds (bound: no common value)"]
+    return []
 
 
 def _sweep_errors(config) -> list[str]:

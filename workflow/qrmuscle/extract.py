@@ -174,7 +174,13 @@ def recorded_qrf_point(sig, t_eval_s, where):
     return {"force_N": float(sig["F"][i]), "velocity_m_s": float(sig["v2"][i])}
 
 
-def velocity_maxima(sig, rel_prominence=0.1, rel_height=0.5):
+# Fig. 5's velocity maxima: defaults of the config keys extract.peak_rel_prominence and
+# extract.peak_rel_height (a filter mapping without them uses these)
+PEAK_REL_PROMINENCE = 0.1
+PEAK_REL_HEIGHT = 0.5
+
+
+def velocity_maxima(sig, rel_prominence=PEAK_REL_PROMINENCE, rel_height=PEAK_REL_HEIGHT):
     """Indices of the prominent shortening-velocity maxima after release (most negative v2).
 
     A maximum counts when it reaches ``rel_height`` of the absolute one and stands out by
@@ -191,10 +197,13 @@ def velocity_maxima(sig, rel_prominence=0.1, rel_height=0.5):
     return after[peaks], after[int(np.argmax(speed))]
 
 
-def recorded_qrm_point(sig, convergence_window_s, where):
+def recorded_qrm_point(sig, convergence_window_s, where, filt=None):
     """QR_M: v_max (most negative filtered v2 after release), F there, which prominent
-    maximum it is, and the convergence point (means over the last ``convergence_window_s``)."""
-    peaks, i = velocity_maxima(sig)
+    maximum it is (thresholds ``peak_rel_prominence``, ``peak_rel_height`` of ``filt``), and
+    the convergence point (means over the last ``convergence_window_s``)."""
+    filt = filt or {}
+    peaks, i = velocity_maxima(sig, filt.get("peak_rel_prominence", PEAK_REL_PROMINENCE),
+                               filt.get("peak_rel_height", PEAK_REL_HEIGHT))
     if np.size(i) == 0 or sig["v2"][i] >= 0:
         raise ExtractionError(f"{where}: no shortening after release, no v_max")
     tail = sig["t"] >= sig["t"][-1] - convergence_window_s
@@ -247,6 +256,11 @@ def recorded_kappa_points(sig, kappa_targets, min_speed_m_s):
     return rows
 
 
+def _run_keys(run):
+    """The run's seed (emulated rig with several seeds), carried into its points."""
+    return {"seed": int(run["seed"].iloc[0])} if "seed" in run else {}
+
+
 def _runs(recordings, where):
     for run_id, run in recordings.groupby("run_id", sort=True):
         yield run_id, run.sort_values("time_s", kind="mergesort"), f"{where} run_id={run_id}"
@@ -258,7 +272,7 @@ def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
     for run_id, run, w in _runs(recordings, where):
         p = recorded_qrf_point(run_signals(run, filt, w), t_eval_s, w)
         rows.append({"run_id": run_id, "F_ext_N": float(run["F_ext_N"].iloc[0]),
-                     "repeat": int(run["repeat"].iloc[0]), **p})
+                     "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)
 
 
@@ -266,9 +280,9 @@ def recordings_qrm_points(recordings, filt, convergence_window_s, where="QR_M"):
     """One row per recorded QR_M run: v_max, F there, maxima, convergence point."""
     rows = []
     for run_id, run, w in _runs(recordings, where):
-        p = recorded_qrm_point(run_signals(run, filt, w), convergence_window_s, w)
+        p = recorded_qrm_point(run_signals(run, filt, w), convergence_window_s, w, filt)
         rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
-                     "repeat": int(run["repeat"].iloc[0]), **p})
+                     "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)
 
 
@@ -278,9 +292,9 @@ def recordings_kappa_points(recordings, filt, kappa_targets, min_speed_m_s, wher
     for run_id, run, w in _runs(recordings, where):
         for r in recorded_kappa_points(run_signals(run, filt, w), kappa_targets, min_speed_m_s):
             rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
-                         "repeat": int(run["repeat"].iloc[0]), **r})
-    cols = ["run_id", "mass_kg", "repeat", "kappa_target", "crossing", "time_s", "force_N",
-            "velocity_m_s"]
+                         "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **r})
+    cols = ["run_id", "mass_kg", "repeat", *(["seed"] if "seed" in recordings else []),
+            "kappa_target", "crossing", "time_s", "force_N", "velocity_m_s"]
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -308,7 +322,7 @@ def recordings_signals(recordings, filt, where="recording", kappa_min_speed_m_s=
         if kappa_min_speed_m_s is not None and "v1" in sig:
             part["y1_velocity_m_s"] = sig["v1"]
             part["kappa_v"] = recorded_kappa_v(sig, kappa_min_speed_m_s)
-        for c in ("mass_kg", "F_ext_N", "repeat"):
+        for c in ("mass_kg", "F_ext_N", "repeat", "seed"):
             if c in run:
                 part[c] = np.full(sig["t"].size, run[c].iloc[0])
         parts.append(pd.DataFrame(part))

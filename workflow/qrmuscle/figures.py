@@ -32,6 +32,18 @@ def _hyperbola(ax, par, kappa_v=0.0, vmax=None, **kw):
     ax.plot(-v, F, **kw)
 
 
+def fit_style(fit, colour, label="fit", ls="-"):
+    """Line style and legend label of a drawn Eq. 7 fit: its colour and a solid line when
+    trusted; grey, dashed and "not trusted: <reason>" when not (fit.fit_quality)."""
+    values = (f"D={fit['D_PDE_max_N_s_m']:.0f} N s/m, R={fit['R_PDE']:.2f}, "
+              f"$R^2$={fit['r_squared']:.2f}")
+    if bool(fit.get("trusted", True)):
+        return {"color": colour, "ls": ls, "label": f"{label} ({values})"}
+    reason = str(fit.get("trust_reason", "")) or "not trusted"
+    return {"color": GREY, "ls": "--" if ls == "-" else "-.",
+            "label": f"{label}, not trusted: {reason} ({values})"}
+
+
 def _finish(ax, title):
     ax.set_xlabel(XLABEL)
     ax.set_ylabel(YLABEL)
@@ -53,9 +65,7 @@ def fig3_qrf(par, sim_points, hw_points=None, hw_fit=None):
         ax.plot(-hw_points["velocity_m_s"], hw_points["force_N"], "x", color=GREEN, ms=4,
                 label="emulated hardware QR$_F$")
     if hw_fit is not None:
-        _hyperbola(ax, {**par, **hw_fit}, 0.0, color=GREEN, lw=1.5,
-                   label=f"fit (D={hw_fit['D_PDE_max_N_s_m']:.0f} N s/m, "
-                         f"R={hw_fit['R_PDE']:.2f}, $R^2$={hw_fit['r_squared']:.2f})")
+        _hyperbola(ax, {**par, **hw_fit}, 0.0, lw=1.5, **fit_style(hw_fit, GREEN))
     _finish(ax, "Fig. 3  Isotonic quick release (QR$_F$)")
     return fig
 
@@ -72,9 +82,7 @@ def fig4_qrm(par, sim_points, hw_points=None, hw_fit=None):
         ax.plot(-hw_points["v_max_m_s"], hw_points["force_at_vmax_N"], "x", color=GREEN, ms=4,
                 label="emulated hardware QR$_M$")
     if hw_fit is not None:
-        _hyperbola(ax, {**par, **hw_fit}, 0.0, vmax=vmax, color=GREEN, lw=1.5,
-                   label=f"fit (D={hw_fit['D_PDE_max_N_s_m']:.0f} N s/m, "
-                         f"R={hw_fit['R_PDE']:.2f}, $R^2$={hw_fit['r_squared']:.2f})")
+        _hyperbola(ax, {**par, **hw_fit}, 0.0, vmax=vmax, lw=1.5, **fit_style(hw_fit, GREEN))
     ax.set_xlim(0, vmax)
     _finish(ax, "Fig. 4  Quick release against an inertial mass (QR$_M$)")
     ax.set_xlim(0, vmax)
@@ -177,9 +185,7 @@ def external_fv(name, curves, points, fits, F_max_N, load_name, k_SE_N_m=None,
         f = fits.loc[key]
         par = {"F_max_N": f["F_max_N"], "D_PDE_max_N_s_m": f["D_PDE_max_N_s_m"],
                "R_PDE": f["R_PDE"]}
-        _hyperbola(ax, par, 0.0, vmax=vmax, color=RED, lw=1.8, ls=ls,
-                   label=f"{label} (D={f['D_PDE_max_N_s_m']:.0f} N s/m, R={f['R_PDE']:.2f}, "
-                         f"$R^2$={f['r_squared']:.2f})")
+        _hyperbola(ax, par, 0.0, vmax=vmax, lw=1.8, **fit_style(f, RED, label, ls))
     if qrm and k_SE_N_m is not None:
         v1, F1 = theory.spring_mass_line(F_max_N, k_SE_N_m)
         keep = -v1 <= vmax

@@ -131,6 +131,20 @@ def fit_table(datasets, par, fit_cfg, free_F_max=()):
     return pd.DataFrame(rows)
 
 
+def seed_fit_table(datasets, par, fit_cfg):
+    """Eq. 7 fits of each dataset, one per seed (points with a ``seed`` column, one row per
+    (dataset, seed); the report judges hardware rows on the median over seeds)."""
+    import pandas as pd
+
+    parts = []
+    for name, pts in datasets.items():
+        for seed, g in pts.groupby("seed", sort=True):
+            t = fit_table({name: g}, par, fit_cfg)
+            t.insert(1, "seed", int(seed))
+            parts.append(t)
+    return pd.concat(parts, ignore_index=True)
+
+
 def hyperbola_start(force_N, velocity_m_s, F_max_N, D_bounds, R_bounds):
     """Start values (D_PDE,max, R_PDE) for a fit to points of unknown muscles.
 

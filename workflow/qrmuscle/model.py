@@ -129,6 +129,30 @@ def qrf_velocity_m_s(y, p):
     return y1_rate_m_s(p["F_ext_N"] * np.ones(y.shape[0]), p)  # Eq. 13, 14
 
 
+def qrf_load_force_rate_N_s(u_N, p):
+    """Load side of the simulated QR_F: the external force is a source with a first-order lag
+    of time constant tau = 1 / (2 pi f_bw) (a current-controlled load motor) acting on the
+    massless CE end, so F_SE = F_L and dF_SE/dt = (F_ext - F_SE) / tau."""
+    tau_s = 1.0 / (2.0 * np.pi * p["load_bandwidth_Hz"])
+    return (p["F_ext_N"] - u_N) / tau_s
+
+
+def rhs_qrf_load(t, y, p):
+    """QR_F with load dynamics: Eq. 13 with F_SE = u, the SE force following the load's lag
+    (``qrf_load_force_rate_N_s``); after the transient l_SE is constant (Eq. 14)."""
+    dy = np.zeros_like(y)
+    dy[:, 0] = y1_rate_m_s(y[:, 1], p)  # Eq. 13
+    dy[:, 1] = qrf_load_force_rate_N_s(y[:, 1], p)
+    return dy
+
+
+def qrf_load_velocity_m_s(y, p):
+    """dy2/dt of QR_F states [y1, u, .] with load dynamics: y2 = y1 + l_SE0 + u / k_SE, so
+    dy2/dt = dy1/dt + (du/dt) / k_SE (Eq. 13 and the load's lag), from the integrated u."""
+    u = y[..., 1]
+    return y1_rate_m_s(u, p) + qrf_load_force_rate_N_s(u, p) / p["k_SE_N_m"]
+
+
 def rhs_spring_mass(t, y, p):
     """kappa_v = 1 limit: AE/PDE locked (dy1/dt = 0), the SE alone accelerates the mass (A5)."""
     F = se_force_state_N(y, p)

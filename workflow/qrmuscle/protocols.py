@@ -131,13 +131,17 @@ class QRFResult:
 
 
 def simulate_qrf(muscle, geometry, solver, F_ext_N, t_release_s, t_eval_s, dt_out_s,
-                 dt_pre_s=None):
+                 dt_pre_s=None, load_bandwidth_Hz=None):
     """Isotonic quick releases (QR_F) against the forces ``F_ext_N``.
 
-    After release the SE force equals F_ext, so the SE length jumps to l_SE0 + F_ext/k_SE and
-    stays constant: dy2/dt = dy1/dt (Eq. 14), with dy1/dt from Eq. 13.  Returns the velocity
-    ``t_eval_s`` after release and trajectories sampled every ``dt_out_s`` after release and
-    every ``dt_pre_s`` (default: the same) before it.
+    With ``load_bandwidth_Hz`` (the pipeline's ``qrf.load_bandwidth_Hz``) the load side has
+    dynamics: the external force is a source with a first-order lag on the massless CE end, so
+    F_SE relaxes from the isometric force to F_ext (``model.rhs_qrf_load``) and the velocity is
+    dy2/dt = dy1/dt + (dF_SE/dt)/k_SE of the integrated state (it reaches Eq. 14 once the lag
+    has decayed).  Without it the ideal release of Eq. 14: the SE length jumps to
+    l_SE0 + F_ext/k_SE and stays, dy2/dt = dy1/dt (used by fits that need Eq. 14 exactly).
+    Returns the velocity ``t_eval_s`` after release and trajectories sampled every
+    ``dt_out_s`` after release and every ``dt_pre_s`` (default: the same) before it.
     """
     F_ext_N = np.asarray(F_ext_N, dtype=float)
     n = F_ext_N.size
@@ -146,22 +150,72 @@ def simulate_qrf(muscle, geometry, solver, F_ext_N, t_release_s, t_eval_s, dt_ou
     pre, p = isometric_prephase(muscle, geometry, solver, t_release_s, n, t_pre)
     y_rel = pre.y.copy()
     y0 = y_rel.copy()
-    y0[:, 1] = F_ext_N  # the SE length jumps to l_SE0 + F_ext / k_SE at release (Eq. 14)
     p["F_ext_N"] = F_ext_N.copy()
+    if load_bandwidth_Hz is None:
+        y0[:, 1] = F_ext_N  # the SE length jumps to l_SE0 + F_ext / k_SE at release (Eq. 14)
+        rhs = model.rhs_qrf
+    else:
+        p["load_bandwidth_Hz"] = np.full(n, float(load_bandwidth_Hz))
+        rhs = model.rhs_qrf_load  # u = F_SE starts at the isometric force
     t_post = _grid(0.0, t_eval_s, dt_out_s, include_end=True)
     res = solve_batch(
-        model.rhs_qrf, 0.0, y0, t_eval_s, p, solver.rtol, solver.atol, t_eval=t_post,
+        rhs, 0.0, y0, t_eval_s, p, solver.rtol, solver.atol, t_eval=t_post,
         max_steps=solver.max_steps,
     )
     _raise_failures(res, f"{muscle.name}: QR_F", labels)
-    v_end = model.qrf_velocity_m_s(res.y, res.params)
     t_s = np.concatenate([t_pre, t_post])
     ys = np.concatenate([pre.y_eval, res.y_eval], axis=1)
-    v = np.concatenate(
-        [np.zeros((n, t_pre.size)), np.repeat(v_end[:, None], t_post.size, axis=1)], axis=1
-    )
+    if load_bandwidth_Hz is None:
+        v_end = model.qrf_velocity_m_s(res.y, res.params)
+        v_post = np.repeat(v_end[:, None], t_post.size, axis=1)
+    else:
+        v_end = model.qrf_load_velocity_m_s(res.y, res.params)
+        p_col = {k: v[:, None] for k, v in res.params.items()}
+        v_post = model.qrf_load_velocity_m_s(res.y_eval, p_col)
+    v = np.concatenate([np.zeros((n, t_pre.size)), v_post], axis=1)
     F = model.se_force_exact_N(ys)
     return QRFResult(F_ext_N, t_eval_s, v_end, y_rel, t_s, ys, v, F)
+
+
+def qrf_load_transient(muscle, F_release_N, F_ext_N, load_bandwidth_Hz, t_s, rtol, atol):
+    """What the QR_F load model leaves at ``t_s`` after release, from its exact solution, and
+    what a solver at (rtol, atol) may add: the bound on |v - v_Eq7| of an integrated QR_F point.
+
+    F_SE(t) = F_ext + (F_release - F_ext) exp(-t / tau) solves the load's lag exactly, so
+    transient = |v1(F_SE(t)) + dF_SE/dt / k_SE - v1(F_ext)| (Eqs. 7, 13).  The solver's error
+    test bounds the RMS over the state's 3 components by atol + rtol |y|, so one component (the
+    force u) may be off by sqrt(3) (atol + rtol |F_ext|); that moves v by
+    (|dv1/dF| + 1 / (tau k_SE)) times it.  Returns (transient_m_s, solver_m_s) arrays.
+    """
+    F_ext_N = np.asarray(F_ext_N, dtype=float)
+    tau = 1.0 / (2.0 * np.pi * load_bandwidth_Hz)
+    p = {"F_max_N": muscle.F_max_N, "R_PDE": muscle.R_PDE, "q_AE": muscle.q_AE,
+         "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m}
+    dF = (np.asarray(F_release_N, dtype=float) - F_ext_N) * np.exp(-t_s / tau)
+    v_t = model.y1_rate_m_s(F_ext_N + dF, p) - dF / (tau * muscle.k_SE_N_m)
+    transient = np.abs(v_t - model.y1_rate_m_s(F_ext_N, p))
+    d = model.pde_damping_N_s_m(F_ext_N, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)
+    F_AE = model.ae_force_N(muscle.q_AE, muscle.F_max_N)
+    dv1_dF = (d - (F_ext_N - F_AE) * muscle.D_PDE_max_N_s_m * (1.0 - muscle.R_PDE)
+              / muscle.F_max_N) / d**2  # derivative of Eq. 13 through Eq. 5
+    dF_solver = np.sqrt(3.0) * (atol + rtol * np.abs(F_ext_N))  # RMS error test, 3 components
+    solver_err = dF_solver * (np.abs(dv1_dF) + 1.0 / (tau * muscle.k_SE_N_m))
+    return transient, solver_err
+
+
+def qrm_convergence_at(muscle, geometry, solver, mass_kg, t_release_s, horizon_s):
+    """QR_M states at a fixed time ``horizon_s`` after release, integrated without the stop
+    event (convergence tolerance 0 never triggers it), so the convergence point is judged at
+    a time that does not depend on the stop rule.  Returns a dict of arrays: mass_kg, time_s,
+    velocity_m_s (dy2/dt), force_N (F_SE, Eq. 16) and the kappa_v = 0 hyperbola's velocity at
+    that force with the relative deviation from it (Eq. 7)."""
+    res = simulate_qrm(muscle, geometry, solver, mass_kg, t_release_s, horizon_s, [],
+                       convergence_tol=0.0, t_max_s=horizon_s, dt_pre_s=t_release_s)
+    F = model.se_force_exact_N(res.state_end)
+    v = res.state_end[:, 2]
+    v_hyp = hyperbola_velocity_m_s(F, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0)
+    return {"mass_kg": res.mass_kg, "time_s": res.t_end_s, "velocity_m_s": v, "force_N": F,
+            "v_hyperbola_m_s": v_hyp, "rel_deviation": np.abs(v / v_hyp - 1.0)}
 
 
 def _grid(t0, t1, dt, include_end):

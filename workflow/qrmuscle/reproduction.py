@@ -1,4 +1,13 @@
-"""The reproduction table: every number of SPEC section 6 beside the pipeline's value."""
+"""The reproduction table: every number of SPEC section 6 beside the pipeline's value.
+
+Each row has a ``kind``: ``reproduction`` (the pipeline could have produced another number, so
+"within" says the paper is reproduced) or ``identity`` (holds by construction or was tuned to
+hold: it checks the implementation, is reported, and never counts as a reproduction).
+Hardware rows are judged on the report seeds (``hw.seeds``, disjoint from the calibration's):
+the value is the median over the seeds whose fit is trusted, ``n_seeds`` counts those seeds,
+``fraction_within`` is the fraction of *all* report seeds whose own value lies in the band (a
+seed with an untrusted fit counts as not within).  Every other row has ``n_seeds`` 1.
+"""
 
 from __future__ import annotations
 
@@ -8,18 +17,46 @@ import pandas as pd
 from .calibrate import TARGETS, oscillation_metrics
 from .theory import G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
 
+KINDS = ("reproduction", "identity")
+CALIBRATED_NOTE = ("calibrated: a term of the rig calibration's loss (calibrate.loss), so it "
+                   "holds by tuning")
 
-def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=None):
-    ok = bool(np.isfinite(value) and lower <= value <= upper)
+
+def in_band(value, lower, upper, lower_open=False, upper_open=False):
+    """True where ``value`` lies in the band [lower, upper] (an open end excludes its edge);
+    NaN is never within."""
+    v = np.asarray(value, dtype=float)
+    lo_ok = v > lower if lower_open else v >= lower
+    hi_ok = v < upper if upper_open else v <= upper
+    return np.isfinite(v) & lo_ok & hi_ok
+
+
+def _fmt(x) -> str:
+    return f"{x:.4g}" if np.isfinite(x) else "n/a"
+
+
+def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=None,
+         kind="reproduction", note="", lower_open=False, value_text=None, n_seeds=1,
+         fraction_within=None, n_seeds_untrusted=0):
+    if kind not in KINDS:
+        raise ValueError(f"kind {kind!r} is not one of {KINDS}")
+    ok = bool(in_band(value, lower, upper, lower_open))
     return {
         "quantity": quantity,
         "paper_value": float(paper),
         "paper_text": paper_text or f"{paper:g}",
         "reproduced_value": float(value),
+        "value_text": value_text or _fmt(float(value)),
         "tolerance": tolerance,
         "lower": float(lower),
         "upper": float(upper),
+        "lower_open": bool(lower_open),
         "within": ok,
+        "kind": kind,
+        "note": note,
+        "n_seeds": int(n_seeds),
+        "n_seeds_untrusted": int(n_seeds_untrusted),
+        "fraction_within": float(ok) if fraction_within is None else float(fraction_within),
         "source": source,
     }
 
@@ -35,40 +72,93 @@ def is_paper_muscle(par) -> bool:
     return all(np.isclose(float(par[k]), v, rtol=1e-12, atol=0.0) for k, v in PAPER_MUSCLE.items())
 
 
-def reproduction_table(par, sim_qrf, sim_qrm, fits, hw_qrm=None, F_s0_N=None):
-    """Rows: derived parameters, simulated QR_F identity, hardware fits, kappa_v at the peak,
-    convergence points, QR_M against the spring-mass line, and the hardware's oscillations."""
+def band_text(name, target, lo, hi) -> str:
+    """The band of a hardware target as printed in the table."""
+    if name.endswith("D_PDE_max_N_s_m"):
+        return f"+-{(hi - target) / target * 100:.0f} %"
+    return f"[{lo:g}, {hi:g}]"
+
+
+def seed_median_row(quantity, name, per_seed, source):
+    """A hardware fit row from per-seed fits (columns ``seed``, the fitted column, trusted,
+    trust_reason): median over trusted seeds, fraction of all seeds within the band."""
+    target, lo, hi = TARGETS[name]
+    col = name.split("_", 2)[2]
+    trusted = per_seed["trusted"].to_numpy(dtype=bool)
+    vals = per_seed[col].to_numpy(dtype=float)
+    n_all, n_ok = len(per_seed), int(trusted.sum())
+    frac = float(np.sum(in_band(vals, lo, hi) & trusted)) / n_all if n_all else 0.0
+    tol = band_text(name, target, lo, hi)
+    if n_ok == 0:
+        reasons = sorted(set(per_seed["trust_reason"].astype(str)))
+        return _row(quantity, target, np.nan, lo, hi, tol, source,
+                    value_text="not trusted: " + " | ".join(reasons), n_seeds=0,
+                    fraction_within=0.0, n_seeds_untrusted=n_all,
+                    note=f"no trusted fit among {n_all} seeds")
+    med = float(np.median(vals[trusted]))
+    note = ""
+    if n_ok < n_all:
+        bad = per_seed.loc[~trusted]
+        note = "median of the trusted seeds; excluded (not trusted): " + "; ".join(
+            f"seed {int(s)}: {r}" for s, r in zip(bad["seed"], bad["trust_reason"]))
+    return _row(quantity, target, med, lo, hi, tol, source, n_seeds=n_ok,
+                fraction_within=frac, n_seeds_untrusted=n_all - n_ok, note=note)
+
+
+def qrf_row(qrf_check):
+    """Simulated QR_F (integrated with the load's dynamics) against Eq. 7: each force's
+    |v - v_Eq7| over its bound (load transient + solver tolerance); within when <= 1."""
+    c = qrf_check
+    dev = np.abs(c["velocity_m_s"] - c["v_hyperbola_m_s"])
+    bound = c["transient_m_s"] + c["solver_m_s"]
+    ratio = float(np.max(dev / bound))
+    rel = float(np.max(dev / np.abs(c["v_hyperbola_m_s"])))
+    rel_bound = float(np.max(bound / np.abs(c["v_hyperbola_m_s"])))
+    return _row("simulated QR_F (integrated, load lag) vs analytic hyperbola: max over forces of "
+                "deviation / bound", 0.0, ratio, 0.0, 1.0,
+                f"<= 1 per force; bound = load transient + solver tolerance (relative up to "
+                f"{rel_bound:.2g})", "sim/qrf_points.parquet", "identical",
+                value_text=f"{ratio:.3g} (max relative deviation {rel:.2g})")
+
+
+def reproduction_table(par, sim_qrf_check, sim_qrm, convergence, seed_fits, hw_qrm,
+                       kappa_points=None, F_s0_N=None, convergence_tolerance=0.01):
+    """Rows: derived parameters, simulated QR_F, hardware fits (medians over report seeds),
+    kappa_v at the peak, convergence at a fixed horizon, QR_M against the spring-mass line,
+    the hardware's Fig. 5 signatures and the implementation identities.
+
+    sim_qrf_check: columns force_N, velocity_m_s, v_hyperbola_m_s, transient_m_s, solver_m_s
+    (``qrf_check``); convergence: ``protocols.qrm_convergence_at`` as a table; seed_fits: per
+    seed hardware fits (``fit.seed_fit_table``); hw_qrm: hardware QR_M points with ``seed``.
+    """
     F, D, R = par["F_max_N"], par["D_PDE_max_N_s_m"], par["R_PDE"]
     rows = [
         _row("R_PDE derived (Eq. 11, kappa_v = 0)", 0.17, R, 0.165, 0.175,
              "printed to 2 digits: +-0.005", "parameters.parquet"),
         _row("D_PDE_max derived (Eq. 12) [N s/m]", 386.4, D, 386.4 * 0.999, 386.4 * 1.001,
              "+-0.1 % (the paper rounds intermediates)", "parameters.parquet"),
+        qrf_row(sim_qrf_check),
     ]
-    v_hyp = hyperbola_velocity_m_s(sim_qrf["force_N"], F, D, R, 0.0)
-    dev = float(np.max(np.abs(sim_qrf["velocity_m_s"] / v_hyp - 1.0)))
-    rows.append(_row("simulated QR_F vs analytic hyperbola: max relative deviation", 0.0, dev,
-                     0.0, 1e-9, "<= 1e-9 ('identical')", "sim/qrf_points.parquet",
-                     "identical"))
-    f = fits.set_index("dataset")
     for ds, label in (("hw_qrf", "hardware QR_F fit"), ("hw_qrm", "hardware QR_M fit")):
-        if ds not in f.index:
+        per_seed = seed_fits[seed_fits["dataset"] == ds]
+        if per_seed.empty:
             continue
         for col, name in (("D_PDE_max_N_s_m", "D [N s/m]"), ("R_PDE", "R"),
                           ("r_squared", "R^2")):
-            target, lo, hi = TARGETS[f"{ds}_{col}"]
-            tol = (f"+-{(hi - target) / target * 100:.0f} %" if col == "D_PDE_max_N_s_m"
-                   else f"[{lo:g}, {hi:g}]")
-            rows.append(_row(f"{label} of Eq. 7 (kappa_v = 0): {name}", target,
-                             float(f.loc[ds, col]), lo, hi, tol, "fits.parquet"))
+            rows.append(seed_median_row(f"{label} of Eq. 7 (kappa_v = 0): {name}",
+                                        f"{ds}_{col}", per_seed, "hw/seed_fits.parquet"))
     k = float(sim_qrm["kappa_at_vmax"].min())
+    below = "" if k > 0.81 else (
+        f"{k:.3f}: below 0.81; " + ("rounds to 0.81 at the paper's two digits" if round(k, 2) >= 0.81
+                                    else "below it even after rounding to two digits"))
     rows.append(_row("kappa_v at the QR_M peak velocity (smallest over masses)", 0.81, k,
-                     0.805, 1.0, "> 0.81 as printed (>= 0.805 after rounding)",
-                     "sim/qrm_points.parquet", "> 0.81"))
-    conv = hyperbola_velocity_m_s(sim_qrm["force_end_N"], F, D, R, 0.0)
-    cdev = float(np.max(np.abs(sim_qrm["v_end_m_s"] / conv - 1.0)))
-    rows.append(_row("QR_M convergence points vs kappa_v = 0 hyperbola: max relative deviation",
-                     0.0, cdev, 0.0, 0.01, "<= 1 %", "sim/qrm_points.parquet",
+                     0.81, 1.0, "> 0.81 as printed", "sim/qrm_points.parquet", "> 0.81",
+                     lower_open=True, note=below))
+    cdev = float(np.max(convergence["rel_deviation"]))
+    t_h = float(np.min(convergence["time_s"]))
+    rows.append(_row(f"QR_M state {t_h:g} s after release (no stop rule) vs kappa_v = 0 "
+                     "hyperbola: max relative deviation", 0.0, cdev, 0.0, convergence_tolerance,
+                     f"<= {convergence_tolerance:g}", "sim/qrm_convergence.parquet",
                      "on the QR_F hyperbola"))
     if F_s0_N is not None:
         sm = spring_mass_vmax_m_s(F_s0_N, par["k_SE_N_m"], sim_qrm["mass_kg"].to_numpy())
@@ -76,17 +166,102 @@ def reproduction_table(par, sim_qrf, sim_qrm, fits, hw_qrm=None, F_s0_N=None):
         rows.append(_row("QR_M v_max vs spring-mass line (Eq. A11): median relative difference",
                          0.0, sdev, 0.0, 0.05, "<= 5 % ('very similar')",
                          "sim/qrm_points.parquet", "very similar"))
-    if hw_qrm is not None:
-        osc = oscillation_metrics(hw_qrm)
-        rows.append(_row("hardware QR_M: fraction of masses with two velocity maxima", 1.0,
-                         osc["fraction_two_maxima"], 1e-9, 1.0, "> 0 ('for some masses')",
-                         "hw/qrm_points.parquet", "some masses"))
-        rows.append(_row("hardware QR_M: second maximum becomes the absolute one (step)", 1.0,
-                         float(osc["second_maximum_takes_over"]), 1.0, 1.0, "present",
-                         "hw/qrm_points.parquet", "present"))
+    rows += fig5_rows(hw_qrm)
+    rows += identity_rows(sim_qrm, kappa_points)
     table = pd.DataFrame(rows)
     table["paper_muscle"] = is_paper_muscle(par)  # the paper's numbers are targets only then
     return table
+
+
+def fig5_rows(hw_qrm):
+    """Fig. 5's signatures per report seed (median of the fraction of masses with two maxima;
+    fraction of seeds with the step).  Both are calibration-loss terms: kind identity."""
+    if hw_qrm is None or hw_qrm.empty:
+        return []
+    groups = hw_qrm.groupby("seed", sort=True) if "seed" in hw_qrm else [(None, hw_qrm)]
+    osc = [oscillation_metrics(g) for _, g in groups]
+    two = np.array([o["fraction_two_maxima"] for o in osc])
+    step = np.array([float(o["second_maximum_takes_over"]) for o in osc])
+    n = len(osc)
+    return [
+        _row("hardware QR_M: fraction of masses with two velocity maxima", 1.0,
+             float(np.median(two)), 1e-9, 1.0, "> 0 ('for some masses')",
+             "hw/qrm_points.parquet", "some masses", kind="identity", note=CALIBRATED_NOTE,
+             n_seeds=n, fraction_within=float(np.mean(in_band(two, 1e-9, 1.0)))),
+        _row("hardware QR_M: second maximum becomes the absolute one (step), fraction of seeds",
+             1.0, float(np.mean(step)), 0.5, 1.0, "in at least half of the seeds",
+             "hw/qrm_points.parquet", "present", kind="identity", note=CALIBRATED_NOTE,
+             n_seeds=n, fraction_within=float(np.mean(step))),
+    ]
+
+
+def identity_rows(sim_qrm, kappa_points=None):
+    """Rows that hold by construction: F_CE at v_max is the root of the event F - m g, the
+    kappa_v iso-points are roots of their own event functions."""
+    w = sim_qrm["mass_kg"].to_numpy() * G_M_S2
+    fdev = float(np.max(np.abs(sim_qrm["force_at_vmax_N"].to_numpy() / w - 1.0)))
+    rows = [_row("simulated QR_M: F_CE at v_max vs m g, max relative difference", 0.0, fdev,
+                 0.0, 1e-9, "<= 1e-9 (event root)", "sim/qrm_points.parquet",
+                 "F = m g at v_max", kind="identity",
+                 note="v_max is located as the root of F_SE - m g: holds by construction")]
+    if kappa_points is not None and len(kappa_points):
+        kres = float(np.max(np.abs(kappa_points["hyperbola_residual"])))
+        rows.append(_row("simulated kappa_v iso-points vs their hyperbolas, max abs. residual", 0.0,
+                         kres, 0.0, 1e-9, "<= 1e-9 (event root)", "sim/kappa_points.parquet",
+                         "on the hyperbola of their kappa_v", kind="identity",
+                         note="located as roots of the kappa_v event function: holds by "
+                              "construction"))
+    return rows
+
+
+def qrf_check(qrf_points, F_release_N, muscle, load_bandwidth_Hz, t_eval_s, rtol, atol):
+    """Simulated QR_F points with Eq. 7's velocity and the bound on their deviation
+    (``protocols.qrf_load_transient`` at the solver of record's rtol, atol)."""
+    from .protocols import qrf_load_transient
+
+    F = qrf_points["force_N"].to_numpy(dtype=float)
+    v_hyp = hyperbola_velocity_m_s(F, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0)
+    tr, se = qrf_load_transient(muscle, F_release_N, qrf_points["F_ext_N"].to_numpy(dtype=float),
+                                load_bandwidth_Hz, t_eval_s, rtol, atol)
+    return pd.DataFrame({"F_ext_N": qrf_points["F_ext_N"].to_numpy(dtype=float), "force_N": F,
+                         "velocity_m_s": qrf_points["velocity_m_s"].to_numpy(dtype=float),
+                         "v_hyperbola_m_s": v_hyp, "transient_m_s": tr, "solver_m_s": se})
+
+
+def count_line(table) -> str:
+    rep = table[table["kind"] == "reproduction"]
+    return (f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**; "
+            f"{int((table['kind'] == 'identity').sum())} identities reported apart (never "
+            "counted).")
+
+
+def _seeds_cell(r) -> str:
+    if r.n_seeds == 1 and r.n_seeds_untrusted == 0 and not r.source.startswith("hw/"):
+        return "1"
+    total = r.n_seeds + r.n_seeds_untrusted
+    return f"{r.n_seeds} of {total} ({r.fraction_within * 100:.0f} % within)"
+
+
+def markdown_body(table) -> str:
+    """The tables as the README quotes them: reproductions (counted) and identities apart."""
+    out = [count_line(table), ""]
+    for kind, title in (("reproduction", "Reproductions (the pipeline could have produced "
+                                         "another number)"),
+                        ("identity", "Identities (hold by construction or by calibration; "
+                                     "they check the implementation)")):
+        sub = table[table["kind"] == kind]
+        if sub.empty:
+            continue
+        out += [f"{title}:", "", "| quantity | paper | pipeline | tolerance | within | seeds |",
+                "| --- | --- | --- | --- | --- | --- |"]
+        for r in sub.itertuples():
+            within = "yes" if r.within else "**outside**"
+            if r.note:
+                within += f" ({r.note})"
+            out.append(f"| {r.quantity} | {r.paper_text} | {r.value_text} | {r.tolerance} | "
+                       f"{within} | {_seeds_cell(r)} |")
+        out.append("")
+    return "\n".join(out)
 
 
 def markdown(table, muscle, paper_muscle=True) -> str:
@@ -95,12 +270,27 @@ def markdown(table, muscle, paper_muscle=True) -> str:
         lines += ["**Not the paper's muscle**: its constants differ from the paper's rat "
                   "gastrocnemius (data/paper_constants.yaml), so the paper column is a reference, "
                   "not a target; 'within' says only how this muscle compares.", ""]
-    lines += ["| quantity | paper | pipeline | tolerance | within |",
-              "| --- | --- | --- | --- | --- |"]
-    for r in table.itertuples():
-        lines.append(f"| {r.quantity} | {r.paper_text} | {r.reproduced_value:.4g} | "
-                     f"{r.tolerance} | {'yes' if r.within else 'outside'} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + markdown_body(table)
+
+
+def seed_table_markdown(seed_fits, hw_qrm) -> str:
+    """Per report seed: the six hardware fit values (with trust) and Fig. 5's signatures
+    (docs/calibration.md quotes it)."""
+    cols = ["seed", "QR_F D [N s/m]", "QR_F R", "QR_F R^2", "QR_M D [N s/m]", "QR_M R",
+            "QR_M R^2", "two maxima", "step"]
+    out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+    for seed in sorted(seed_fits["seed"].unique()):
+        cells = [str(int(seed))]
+        for ds in ("hw_qrf", "hw_qrm"):
+            r = seed_fits[(seed_fits["seed"] == seed) & (seed_fits["dataset"] == ds)].iloc[0]
+            for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
+                cell = _fmt(float(r[c]))
+                cells.append(cell if r["trusted"] else f"{cell} (not trusted: {r['trust_reason']})")
+        osc = oscillation_metrics(hw_qrm[hw_qrm["seed"] == seed])
+        cells += [f"{osc['fraction_two_maxima'] * 100:.0f} %",
+                  "yes" if osc["second_maximum_takes_over"] else "no"]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 def html_table(df, title: str, caption: str = "", float_format="{:.6g}") -> str:

@@ -270,11 +270,29 @@ def _seeded_rng(seed, muscle_name, dataset):
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), key])))
 
 
-def recording_table(rec: Recording, condition_name, conditions, repeats):
-    """Long table in the contract's recording schema (SPEC section 5)."""
+class _StackedNormal:
+    """Standard-normal draws for runs of several seeds stacked along the run axis.
+
+    ``emulate`` asks its generator for one draw per run (shape (n,) or (n, k)); this gives
+    run block j (``counts[j]`` runs) the draws of generator j, in the same order as if that
+    seed were emulated alone, so stacking seeds changes no run's noise.
+    """
+
+    def __init__(self, rngs, counts):
+        self.rngs, self.counts = list(rngs), [int(c) for c in counts]
+
+    def standard_normal(self, size):
+        shape = (size,) if np.isscalar(size) else tuple(size)
+        return np.concatenate([g.standard_normal((c, *shape[1:]))
+                               for g, c in zip(self.rngs, self.counts)], axis=0)
+
+
+def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=None):
+    """Long table in the contract's recording schema (SPEC section 5), with ``seed`` per run
+    when given."""
     n, k = rec.y1_m.shape
     run = np.repeat(np.arange(n), k)
-    return {
+    out = {
         "run_id": run,
         condition_name: np.repeat(np.asarray(conditions, dtype=float), k),
         "repeat": np.repeat(np.asarray(repeats, dtype=np.int64), k),
@@ -283,21 +301,35 @@ def recording_table(rec: Recording, condition_name, conditions, repeats):
         "y2_m": rec.y2_m.ravel(),
         "force_N": rec.force_N.ravel(),
     }
+    if seeds is not None:
+        out["seed"] = np.repeat(np.asarray(seeds, dtype=np.int64), k)
+    return out
+
+
+def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, t_after_s,
+           seed):
+    """Every condition ``repeats`` times (condition-major) for one seed or a list of seeds
+    (seed-major blocks, all runs advanced together; each block's noise is its seed's alone)."""
+    c = np.repeat(np.asarray(conditions, dtype=float), repeats)
+    rep = np.tile(np.arange(repeats), len(conditions))
+    seeds = [int(seed)] if np.isscalar(seed) else [int(x) for x in seed]
+    rng = _StackedNormal([_seeded_rng(x, muscle.name, kind) for x in seeds], [c.size] * len(seeds))
+    rec = emulate(muscle, geometry, rig, kind, np.tile(c, len(seeds)), t_release_s, t_after_s,
+                  rng)
+    table = recording_table(rec, name, np.tile(c, len(seeds)), np.tile(rep, len(seeds)),
+                            None if np.isscalar(seed) else np.repeat(seeds, c.size))
+    return table, rec
 
 
 def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed):
-    """QR_F on the rig: every force ``repeats`` times (run order: force-major)."""
-    F = np.repeat(np.asarray(forces_N, dtype=float), repeats)
-    rep = np.tile(np.arange(repeats), len(forces_N))
-    rec = emulate(muscle, geometry, rig, "qrf", F, t_release_s, t_after_s,
-                  _seeded_rng(seed, muscle.name, "qrf"))
-    return recording_table(rec, "F_ext_N", F, rep), rec
+    """QR_F on the rig: every force ``repeats`` times (run order: force-major); ``seed`` one
+    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    return _sweep(muscle, geometry, rig, "qrf", "F_ext_N", forces_N, repeats, t_release_s,
+                  t_after_s, seed)
 
 
 def qrm_sweep(muscle, geometry, rig, masses_kg, repeats, t_release_s, t_after_s, seed):
-    """QR_M on the rig: every mass ``repeats`` times (run order: mass-major)."""
-    M = np.repeat(np.asarray(masses_kg, dtype=float), repeats)
-    rep = np.tile(np.arange(repeats), len(masses_kg))
-    rec = emulate(muscle, geometry, rig, "qrm", M, t_release_s, t_after_s,
-                  _seeded_rng(seed, muscle.name, "qrm"))
-    return recording_table(rec, "mass_kg", M, rep), rec
+    """QR_M on the rig: every mass ``repeats`` times (run order: mass-major); ``seed`` one
+    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    return _sweep(muscle, geometry, rig, "qrm", "mass_kg", masses_kg, repeats, t_release_s,
+                  t_after_s, seed)

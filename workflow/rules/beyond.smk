@@ -78,7 +78,7 @@ if "beyond" in config:
         params:
             study=lambda w: config["beyond"][w.study],
             rig=config["hw"]["rig"],
-            seed=config["hw"]["seed"],
+            seed=config["hw"]["seeds"][0],
             t_eval_s=config["qrf"]["t_eval_s"],
             force_min_N=config["qrf"]["force_min_N"],
             extract=config["extract"],

@@ -15,7 +15,7 @@ rule emulate_qrf:
     params:
         kind="qrf",
         rig=config["hw"]["rig"],
-        seed=config["hw"]["seed"],
+        seeds=config["hw"]["seeds"],
         qrf=subset("qrf", "force_min_N", "steps", "repeats"),
         t_release_s=config["t_release_s"],
         record_after_s=config["hw"]["qrf_record_after_s"],
@@ -38,7 +38,7 @@ rule emulate_qrm:
     params:
         kind="qrm",
         rig=config["hw"]["rig"],
-        seed=config["hw"]["seed"],
+        seeds=config["hw"]["seeds"],
         masses_kg=hw_masses,
         repeats=config["hw"]["qrm_repeats"],
         t_release_s=config["t_release_s"],
@@ -109,6 +109,7 @@ rule calibrate_rig:
     threads: 2
     params:
         hw=config["hw"],
+        seeds=config["calibration"]["seeds"],
         masses_kg=hw_masses,
         qrf=config["qrf"],
         t_release_s=config["t_release_s"],

@@ -4,7 +4,7 @@ description: >-
   carries its unit in its name.
 type: object
 additionalProperties: false
-required: [muscles, t_release_s, qrf, qrm, solver, model, output, fit, hw, extract]
+required: [muscles, t_release_s, qrf, qrm, solver, model, output, fit, hw, extract, calibration]
 properties:
   muscles:
     type: object
@@ -36,8 +36,12 @@ properties:
   qrf:
     type: object
     additionalProperties: false
-    required: [force_min_N, steps, t_eval_s, repeats]
+    required: [force_min_N, steps, t_eval_s, repeats, load_bandwidth_Hz]
     properties:
+      load_bandwidth_Hz:
+        type: number
+        exclusiveMinimum: 0
+        description: bandwidth of the simulated QR_F load force (first-order lag, Hz)
       force_min_N: {type: number, exclusiveMinimum: 0}
       steps: {type: integer, minimum: 1}
       t_eval_s: {type: number, exclusiveMinimum: 0, description: "velocity read-out after release (s)"}
@@ -45,7 +49,8 @@ properties:
   qrm:
     type: object
     additionalProperties: false
-    required: [masses_kg, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s]
+    required: [masses_kg, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
+               convergence_horizon_s]
     properties:
       masses_kg:
         type: array
@@ -57,6 +62,7 @@ properties:
       kappa_min_speed_m_s: {type: number, minimum: 0, description: "kappa_v crossings with |v| below this are not reported (kappa_v is undefined at v = 0)"}
       convergence_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "end point's relative distance from the kappa_v = 0 hyperbola"}
       t_max_s: {type: number, exclusiveMinimum: 0, description: "safety cap on a QR_M run's duration (s)"}
+      convergence_horizon_s: {type: number, exclusiveMinimum: 0, description: "fixed time after release at which convergence is judged (s)"}
   solver:
     type: object
     additionalProperties: false
@@ -100,9 +106,14 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seed, qrm_repeats, qrm_masses_kg, qrf_record_after_s, qrm_record_after_s, rig]
+    required: [seeds, qrm_repeats, qrm_masses_kg, qrf_record_after_s, qrm_record_after_s, rig]
     properties:
-      seed: {type: integer, minimum: 0}
+      seeds:
+        type: array
+        description: report seeds of the emulated rig (at least 5, disjoint from calibration.seeds)
+        minItems: 5
+        uniqueItems: true
+        items: {type: integer, minimum: 0}
       qrm_repeats: {type: integer, minimum: 1}
       qrm_masses_kg:
         type: array
@@ -143,11 +154,25 @@ properties:
   extract:
     type: object
     additionalProperties: false
-    required: [velocity_window_s, velocity_polyorder, convergence_window_s]
+    required: [velocity_window_s, velocity_polyorder, convergence_window_s, peak_rel_height,
+               peak_rel_prominence]
     properties:
       velocity_window_s: {type: number, exclusiveMinimum: 0}
       velocity_polyorder: {type: integer, minimum: 1, maximum: 5}
       convergence_window_s: {type: number, exclusiveMinimum: 0}
+      peak_rel_height: {type: number, exclusiveMinimum: 0, maximum: 1}
+      peak_rel_prominence: {type: number, exclusiveMinimum: 0, maximum: 1}
+  calibration:
+    type: object
+    additionalProperties: false
+    required: [seeds]
+    properties:
+      seeds:
+        type: array
+        description: seeds of the rig calibration's noise (disjoint from hw.seeds)
+        minItems: 1
+        uniqueItems: true
+        items: {type: integer, minimum: 0}
   beyond:
     type: object
     description: studies beyond the paper (docs/beyond.md)

@@ -1,6 +1,7 @@
 """Rule calibrate_rig: search the rig's unknown values (within physical bounds) so that the
 emulated rig's fits come closest to the paper's hardware numbers.  Not part of `all`: its
-result is copied into config/config.yaml (hw.rig) so the default run does not repeat it."""
+result is copied into config/config.yaml (hw.rig) so the default run does not repeat it.  Its
+noise comes from calibration.seeds only (the report's hw.seeds are never searched on)."""
 
 import sys
 from pathlib import Path
@@ -32,17 +33,17 @@ ctx = dict(
     qrm_repeats=P.search["qrm_repeats"], t_release_s=P.t_release_s,
     t_eval_s=P.qrf["t_eval_s"], qrf_after_s=P.hw["qrf_record_after_s"],
     qrm_after_s=P.hw["qrm_record_after_s"], filt=P.extract,
-    conv_window_s=P.extract["convergence_window_s"], fit_cfg=P.fit, seed=P.hw["seed"],
+    conv_window_s=P.extract["convergence_window_s"], fit_cfg=P.fit, seed=list(P.seeds),
 )
 base = rig_values(P.hw["rig"])
 history, best, best_row = calibrate.search(
     base, ctx, list(calibrate.BOUNDS), n_lhs=P.search["n_lhs"],
-    n_nelder_mead=P.search["n_nelder_mead"], seed=P.hw["seed"], workers=snakemake.threads,
+    n_nelder_mead=P.search["n_nelder_mead"], seed=P.seeds[0], workers=snakemake.threads,
     log=log.info,
 )
 hist = pd.DataFrame(history)
 hist["error"] = hist["error"].astype(str)
-write_parquet(snakemake.output.search, hist, prov(snakemake, "calibration", seed=P.hw["seed"]))
+write_parquet(snakemake.output.search, hist, prov(snakemake, "calibration", seed=list(P.seeds)))
 rig = {k: dict(v) for k, v in P.hw["rig"].items()}
 for k, v in best.items():
     rig[k]["value"] = float(f"{v:.4g}")

@@ -1,4 +1,5 @@
-"""Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4)."""
+"""Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4), every
+run once per report seed (hw.seeds, all seeds advanced together; column ``seed``)."""
 
 import sys
 from pathlib import Path
@@ -26,11 +27,12 @@ rig = Rig.from_config(rig_values(P.rig))
 if P.kind == "qrf":
     forces = qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"])
     table, _ = qrf_sweep(muscle, geometry, rig, forces, P.qrf["repeats"], P.t_release_s,
-                         P.record_after_s, P.seed)
+                         P.record_after_s, P.seeds)
     kind = "hw_qrf_recordings"
 else:
     table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(P.masses_kg), P.repeats,
-                         P.t_release_s, P.record_after_s, P.seed)
+                         P.t_release_s, P.record_after_s, P.seeds)
     kind = "hw_qrm_recordings"
-log.info("%s: %d runs, %d samples", P.kind, int(table["run_id"].max()) + 1, table["run_id"].size)
-write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=P.seed))
+log.info("%s: %d runs (%d seeds), %d samples", P.kind, int(table["run_id"].max()) + 1,
+         len(P.seeds), table["run_id"].size)
+write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=list(P.seeds)))

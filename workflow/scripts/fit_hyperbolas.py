@@ -1,4 +1,6 @@
-"""Rule fit_hyperbolas: lmfit of Eq. 7 (kappa_v = 0, F_AE,max fixed) to each dataset."""
+"""Rule fit_hyperbolas: lmfit of Eq. 7 (kappa_v = 0, F_AE,max fixed) to each dataset (the
+hardware rows of fits.parquet pool every report seed), and to each report seed's hardware
+points alone (hw/seed_fits.parquet: the reproduction table's medians)."""
 
 import sys
 from pathlib import Path
@@ -11,7 +13,7 @@ if "snakemake" not in globals():  # run on its own for debugging, see README
 sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
 
 from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
-from qrmuscle.fit import fit_table  # noqa: E402
+from qrmuscle.fit import fit_table, seed_fit_table  # noqa: E402
 from qrmuscle.smk import prov, setup  # noqa: E402
 
 log = setup(snakemake)
@@ -23,3 +25,6 @@ datasets = {
 table = fit_table(datasets, par, snakemake.params.fit, free_F_max=("hw_qrf", "hw_qrm"))
 log.info("fits:\n%s", table.to_string())
 write_parquet(snakemake.output.fits, table, prov(snakemake, "fits"))
+per_seed = seed_fit_table({k: datasets[k] for k in ("hw_qrf", "hw_qrm")}, par, snakemake.params.fit)
+log.info("per-seed hardware fits:\n%s", per_seed.to_string())
+write_parquet(snakemake.output.seed_fits, per_seed, prov(snakemake, "seed_fits"))

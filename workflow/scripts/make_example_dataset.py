@@ -64,7 +64,7 @@ def make_rig_dataset(out: Path, cfg) -> dict:
     par = parameters_row(MUSCLE, cfg["muscles"][MUSCLE])
     muscle = muscle_from_row(par, cfg["model"]["q_AE"])
     rig = Rig.from_config(rig_values(cfg["hw"]["rig"]))
-    seed = int(cfg["hw"]["seed"])
+    seed = int(cfg["calibration"]["seeds"][0])  # the example was made with the calibration seed
     table, _ = qrm_sweep(muscle, geometry_from(cfg["model"]), rig, RIG_MASSES_KG, 1,
                          cfg["t_release_s"], RIG_WINDOW_S[1], seed)
     t_all = table["time_s"]
@@ -148,7 +148,7 @@ Made by the project itself, not measured: `workflow/scripts/make_example_dataset
 emulated hardware-in-the-loop rig (`workflow/qrmuscle/rig.py`, `qrm_sweep`; paper Sect. 2.4)
 with the default config's rat gastrocnemius parameters (`config/config.yaml`, `muscles.
 rat_gastrocnemius`: F_AE,max = {F} N, A = {A} N, B = {B} m/s, k_SE = {k} N/m), the
-config's rig values (`hw.rig`) and seed (`hw.seed` = {seed}), one repeat per mass
+config's rig values (`hw.rig`) and seed (`calibration.seeds[0]` = {seed}), one repeat per mass
 ({masses} kg).  Each run is the rig's full protocol (3 s isometric pre-phase, release at
 t = 0); the files keep {t0} s to {t1} s around the release: {n} samples in all, at 1 kHz.
 

@@ -11,6 +11,7 @@ if "snakemake" not in globals():  # run on its own for debugging, see README
 sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
 
 import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from qrmuscle import figures  # noqa: E402
 from qrmuscle.artefacts import read_parquet, write_png  # noqa: E402
@@ -32,11 +33,12 @@ if name == "fig3_qrf":
 elif name == "fig4_qrm":
     fig = figures.fig4_qrm(par, inp["sim_qrm"], inp.get("hw_qrm"), hw_fit)
 elif name == "fig5_hw_trajectories":
-    rec = inp["recordings"]
-    rec = rec[rec["repeat"] == 0]
+    rec, pts = inp["recordings"], inp["hw_qrm"]
+    first = {"repeat": 0, "seed": rec["seed"].min()} if "seed" in rec else {"repeat": 0}
+    rec = rec[(rec[list(first)] == pd.Series(first)).all(axis=1)]  # one run per mass
+    pts = pts[(pts[list(first)] == pd.Series(first)).all(axis=1)]
     sig = recordings_signals(rec, snakemake.params.extract)
-    pts = inp["hw_qrm"]
-    fig = figures.fig5_hw_trajectories(par, sig, pts[pts["repeat"] == 0])
+    fig = figures.fig5_hw_trajectories(par, sig, pts)
 elif name == "fig6_sim_trajectories":
     fig = figures.fig6_sim_trajectories(par, inp["trajectories"], inp["sim_qrm"])
 elif name == "fig7_kappa":

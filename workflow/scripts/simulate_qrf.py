@@ -1,4 +1,5 @@
-"""Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force (Eq. 14)."""
+"""Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force against a load
+with a first-order force lag (qrf.load_bandwidth_Hz), integrated to t_eval_s (Eqs. 13, 14)."""
 
 import sys
 from pathlib import Path
@@ -25,7 +26,7 @@ geometry = geometry_from(P.model)
 forces = qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"])
 res = simulate_qrf(
     muscle, geometry, solver_from(P.solver), forces, P.t_release_s, P.qrf["t_eval_s"], P.output["dt_s"],
-    dt_pre_s=P.output["prephase_dt_s"],
+    dt_pre_s=P.output["prephase_dt_s"], load_bandwidth_Hz=P.qrf["load_bandwidth_Hz"],
 )
 p_full = lane_params(muscle, geometry, forces.size)
 log.info("QR_F: %d forces, velocity range %.6g .. %.6g m/s", forces.size,
