@@ -24,13 +24,18 @@ CONTRACT = {
     f"{M}/fits.parquet": [
         "dataset", "D_PDE_max_N_s_m", "R_PDE", "D_stderr", "R_stderr", "r_squared", "n_points"],
     f"{M}/hw/qrf_recordings.parquet": [
-        "run_id", "F_ext_N", "repeat", "time_s", "y1_m", "y2_m", "force_N"],
+        "run_id", "F_ext_N", "repeat", "time_s", "y1_m", "y2_m", "force_N", "seed"],
     f"{M}/hw/qrm_recordings.parquet": [
-        "run_id", "mass_kg", "repeat", "time_s", "y1_m", "y2_m", "force_N"],
-    f"{M}/hw/qrf_points.parquet": ["F_ext_N", "repeat", "force_N", "velocity_m_s"],
-    f"{M}/hw/qrm_points.parquet": ["mass_kg", "repeat", "v_max_m_s", "force_at_vmax_N"],
+        "run_id", "mass_kg", "repeat", "time_s", "y1_m", "y2_m", "force_N", "seed"],
+    f"{M}/hw/qrf_points.parquet": ["F_ext_N", "repeat", "force_N", "velocity_m_s", "seed"],
+    f"{M}/hw/qrm_points.parquet": ["mass_kg", "repeat", "v_max_m_s", "force_at_vmax_N", "seed"],
+    f"{M}/hw/seed_fits.parquet": ["dataset", "seed", "D_PDE_max_N_s_m", "R_PDE", "r_squared",
+                                  "trusted", "trust_reason"],
+    f"{M}/sim/qrm_convergence.parquet": ["mass_kg", "time_s", "velocity_m_s", "force_N",
+                                         "rel_deviation"],
     f"{M}/reproduction.parquet": [
-        "quantity", "paper_value", "reproduced_value", "tolerance", "within"],
+        "quantity", "paper_value", "reproduced_value", "tolerance", "within", "kind", "n_seeds",
+        "fraction_within"],
 }
 FIGURES = ["fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectories",
            "fig7_kappa"]
@@ -50,7 +55,7 @@ def test_dry_run_plans_every_stage_and_writes_nothing(tmp_path):
     jobs = planned_jobs(r.stdout + r.stderr)
     for rule in ("derive_parameters", "simulate_qrf", "simulate_qrm", "extract_qrf",
                  "extract_qrm", "fit_hyperbolas", "emulate_qrf", "emulate_qrm", "extract_hw_qrf",
-                 "extract_hw_qrm", "reproduction", *FIGURES, "all"):
+                 "extract_hw_qrm", "qrm_convergence", "reproduction", *FIGURES, "all"):
         assert jobs.get(rule) == 1, (rule, jobs)
     assert not (wd / "results").exists()
 
@@ -80,7 +85,16 @@ def test_full_run_numbers_are_the_physics(finished):
     assert par["D_PDE_max_N_s_m"] == pytest.approx((A + F) / B, rel=1e-12)  # Eq. 12
     qrf = read_parquet(wd / "results" / M / "sim" / "qrf_points.parquet")
     hyp = -B * (F - qrf["force_N"]) / (qrf["force_N"] + A)  # Eq. 8
-    np.testing.assert_allclose(qrf["velocity_m_s"], hyp, rtol=1e-9)
+    # integrated with the load's lag: within the computed bound (reproduction row), here < 1 %
+    np.testing.assert_allclose(qrf["velocity_m_s"], hyp, rtol=1e-2)
+    rep = read_parquet(wd / "results" / M / "reproduction.parquet").set_index("quantity")
+    qrf_row = rep.loc[[q for q in rep.index if q.startswith("simulated QR_F")][0]]
+    assert qrf_row["kind"] == "reproduction" and qrf_row["within"]
+    assert set(rep["kind"]) == {"reproduction", "identity"}
+    hw_rows = rep[rep["source"] == "hw/seed_fits.parquet"]
+    assert len(hw_rows) == 6 and (hw_rows["n_seeds"] + hw_rows["n_seeds_untrusted"] == 5).all()
+    assert (rep.loc[rep["source"] != "hw/seed_fits.parquet"]
+            .query("not source.str.startswith('hw/')", engine="python")["n_seeds"] == 1).all()
     qrm = read_parquet(wd / "results" / M / "sim" / "qrm_points.parquet")
     np.testing.assert_allclose(qrm["force_at_vmax_N"], qrm["mass_kg"] * 9.81, rtol=1e-6)
     fits = read_parquet(wd / "results" / M / "fits.parquet").set_index("dataset")
@@ -89,7 +103,9 @@ def test_full_run_numbers_are_the_physics(finished):
     assert {"sim_qrf", "sim_qrm", "hw_qrf", "hw_qrm"} <= set(fits.index)
     cfg = tiny_config()
     rec = read_parquet(wd / "results" / M / "hw" / "qrf_recordings.parquet")
-    assert rec["run_id"].nunique() == cfg["qrf"]["steps"] * cfg["qrf"]["repeats"]
+    n_seeds = len(cfg["hw"]["seeds"])
+    assert rec["run_id"].nunique() == cfg["qrf"]["steps"] * cfg["qrf"]["repeats"] * n_seeds
+    assert sorted(rec["seed"].unique()) == cfg["hw"]["seeds"]
     one = rec[rec["run_id"] == 0]
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
     q2 = cfg["hw"]["rig"]["linear_encoder_resolution_m"]["value"]
@@ -110,7 +126,7 @@ def test_single_rule_rerun_touches_only_its_output(finished):
     assert planned_jobs(r.stdout + r.stderr) == {"fit_hyperbolas": 1}
     after = {p: p.stat().st_mtime_ns for p in res.rglob("*.parquet")}
     changed = {p.name for p in before if after[p] != before[p]}
-    assert changed == {"fits.parquet"}
+    assert changed == {"fits.parquet", "seed_fits.parquet"}
 
 
 def test_one_artefact_runs_only_what_it_needs(tmp_path):

@@ -74,9 +74,10 @@ def test_every_artefact_carries_complete_provenance(run_j2):
 
 
 def test_randomness_is_seeded_and_the_seed_recorded(run_j2):
-    seed = tiny_config()["hw"]["seed"]
+    seeds = tiny_config()["hw"]["seeds"]
     for rel in ("hw/qrf_recordings.parquet", "hw/qrm_recordings.parquet"):
-        assert read_provenance(run_j2 / "results" / M / rel)["seed"] == seed
+        assert read_provenance(run_j2 / "results" / M / rel)["seed"] == seeds
+        assert sorted(read_parquet(run_j2 / "results" / M / rel)["seed"].unique()) == seeds
 
 
 def test_manifest_lists_every_artefact_with_its_digest(run_j2):

@@ -1,0 +1,246 @@
+"""The judging code (issue 10): every band of the reproduction table, ``within``, the medians
+over report seeds with untrusted seeds excluded, the identity/reproduction split, the
+calibration loss and its ranking.  Written so that a swapped bound, an off-by-one band or a
+wrong column fails."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from qrmuscle import calibrate, reproduction as rp
+from qrmuscle.calibrate import TARGETS
+
+FIT_COLS = ("D_PDE_max_N_s_m", "R_PDE", "r_squared")
+
+
+def _seed_fits(values_by_ds, trusted=None, reasons=None):
+    """Per-seed fit rows: values_by_ds {ds: {col: [per seed]}}."""
+    rows = []
+    for ds, cols in values_by_ds.items():
+        n = len(next(iter(cols.values())))
+        for i in range(n):
+            ok = True if trusted is None else trusted[ds][i]
+            rows.append({"dataset": ds, "seed": 100 + i, **{c: cols[c][i] for c in FIT_COLS},
+                         "trusted": ok,
+                         "trust_reason": "" if ok else (reasons or {}).get(ds, "R^2 = 0.1 <= 0.5")})
+    return pd.DataFrame(rows)
+
+
+def _targets_fits(offsets=None, n=5):
+    """Per-seed fits at every target (plus an offset per name): all distinct per column."""
+    offsets = offsets or {}
+    out = {}
+    for ds in ("hw_qrf", "hw_qrm"):
+        out[ds] = {c: [TARGETS[f"{ds}_{c}"][0] + offsets.get(f"{ds}_{c}", 0.0)] * n
+                   for c in FIT_COLS}
+    return out
+
+
+def _sim_inputs():
+    sim_qrm = pd.DataFrame({"mass_kg": [0.1, 0.5], "kappa_at_vmax": [0.85, 0.83],
+                            "force_at_vmax_N": [0.981, 4.905], "v_max_m_s": [-0.3, -0.2]})
+    conv = pd.DataFrame({"mass_kg": [0.1, 0.5], "time_s": [5.0, 5.0],
+                         "rel_deviation": [1e-5, 2e-5]})
+    check = pd.DataFrame({"force_N": [1.0, 5.0], "velocity_m_s": [-0.1, -0.05],
+                          "v_hyperbola_m_s": [-0.1, -0.05], "transient_m_s": [0.0, 0.0],
+                          "solver_m_s": [1e-6, 1e-6]})
+    hw_qrm = pd.DataFrame({"seed": [1, 1, 2, 2], "mass_kg": [0.1, 0.5, 0.1, 0.5],
+                           "n_maxima": [2, 1, 2, 1], "vmax_rank": [1, 2, 1, 2]})
+    par = {"F_max_N": 13.39, "D_PDE_max_N_s_m": 386.33, "R_PDE": 0.1668, "hill_A_N": 2.68,
+           "hill_B_m_s": 0.0416, "kappa_v": 0.0, "k_SE_N_m": 2401.0}
+    return par, check, sim_qrm, conv, hw_qrm
+
+
+def _table(seed_fits, **kw):
+    par, check, sim_qrm, conv, hw_qrm = _sim_inputs()
+    args = dict(par=par, sim_qrf_check=check, sim_qrm=sim_qrm, convergence=conv,
+                seed_fits=seed_fits, hw_qrm=hw_qrm)
+    args.update(kw)
+    return rp.reproduction_table(**args).set_index("quantity")
+
+
+def _hw_row(table, ds, col):
+    label = {"hw_qrf": "hardware QR_F fit", "hw_qrm": "hardware QR_M fit"}[ds]
+    name = {"D_PDE_max_N_s_m": "D [N s/m]", "R_PDE": "R", "r_squared": "R^2"}[col]
+    return table.loc[f"{label} of Eq. 7 (kappa_v = 0): {name}"]
+
+
+# --- bands -----------------------------------------------------------------------------------
+
+def test_in_band_edges_open_and_nan():
+    assert rp.in_band(1.0, 1.0, 2.0) and rp.in_band(2.0, 1.0, 2.0)
+    assert not rp.in_band(1.0, 1.0, 2.0, lower_open=True)
+    assert not rp.in_band(np.nextafter(1.0, 0), 1.0, 2.0)
+    assert not rp.in_band(np.nextafter(2.0, 3), 1.0, 2.0)
+    assert not rp.in_band(np.nan, -np.inf, np.inf)
+    assert not rp.in_band(1.5, 2.0, 1.0)  # a swapped band holds nothing
+
+
+@pytest.mark.parametrize("name", list(TARGETS))
+def test_every_hardware_band_as_the_paper_states(name):
+    """Each band contains its paper value and has the width the docs state (D: +-10 % QR_F,
+    +-25 % QR_M; R, R^2 as listed); a swapped or shifted band fails here."""
+    target, lo, hi = TARGETS[name]
+    expected = {
+        "hw_qrf_D_PDE_max_N_s_m": (474.0, 426.6, 521.4),
+        "hw_qrf_R_PDE": (0.15, 0.12, 0.18),
+        "hw_qrf_r_squared": (0.96, 0.90, 0.99),
+        "hw_qrm_D_PDE_max_N_s_m": (162.0, 121.5, 202.5),
+        "hw_qrm_R_PDE": (0.14, 0.09, 0.19),
+        "hw_qrm_r_squared": (0.80, 0.60, 0.95),
+    }[name]
+    np.testing.assert_allclose((target, lo, hi), expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(TARGETS))
+@pytest.mark.parametrize("where, inside", [("lo", True), ("hi", True), ("below", False),
+                                           ("above", False)])
+def test_hardware_row_judges_its_own_band_and_column(name, where, inside):
+    target, lo, hi = TARGETS[name]
+    eps = 1e-9 * max(abs(lo), abs(hi))
+    value = {"lo": lo, "hi": hi, "below": lo - eps, "above": hi + eps}[where]
+    fits = _targets_fits({name: value - target})
+    ds, col = name[:6], name[7:]
+    row = _hw_row(_table(_seed_fits(fits)), ds, col)
+    assert row["reproduced_value"] == pytest.approx(value, rel=1e-12)  # its own column
+    assert row["within"] is inside or bool(row["within"]) == inside
+    assert row["fraction_within"] == (1.0 if inside else 0.0)
+    assert row["kind"] == "reproduction" and row["n_seeds"] == 5
+    # every other hardware row sits at its target: within
+    for other in TARGETS:
+        if other != name:
+            assert _hw_row(_table(_seed_fits(fits)), other[:6], other[7:])["within"]
+
+
+def test_hardware_row_is_the_median_over_trusted_seeds_untrusted_excluded_and_counted():
+    name = "hw_qrf_R_PDE"
+    fits = _targets_fits()
+    fits["hw_qrf"]["R_PDE"] = [0.13, 0.14, 0.17, 0.30, 0.999]  # last: at the bound, untrusted
+    trusted = {"hw_qrf": [True, True, True, True, False], "hw_qrm": [True] * 5}
+    sf = _seed_fits(fits, trusted, {"hw_qrf": "at bound: R_PDE"})
+    row = _hw_row(_table(sf), "hw_qrf", "R_PDE")
+    assert row["reproduced_value"] == pytest.approx(np.median([0.13, 0.14, 0.17, 0.30]))
+    assert row["n_seeds"] == 4 and row["n_seeds_untrusted"] == 1
+    assert row["fraction_within"] == pytest.approx(3 / 5)  # the untrusted seed is not within
+    assert row["within"]  # median 0.155 in [0.12, 0.18]
+    assert "seed 104: at bound: R_PDE" in row["note"]
+    assert TARGETS[name][1] <= row["reproduced_value"] <= TARGETS[name][2]
+
+
+def test_no_trusted_seed_says_not_trusted_instead_of_a_number():
+    fits = _targets_fits()
+    trusted = {"hw_qrf": [True] * 5, "hw_qrm": [False] * 5}
+    t = _table(_seed_fits(fits, trusted, {"hw_qrm": "R^2 = -2.3 <= 0.5"}))
+    for col in FIT_COLS:
+        row = _hw_row(t, "hw_qrm", col)
+        assert not row["within"] and np.isnan(row["reproduced_value"])
+        assert row["value_text"] == "not trusted: R^2 = -2.3 <= 0.5"
+        assert row["n_seeds"] == 0 and row["fraction_within"] == 0.0
+    assert "not trusted: R^2 = -2.3 <= 0.5" in rp.markdown_body(t.reset_index())
+
+
+@pytest.mark.parametrize("kappa, within", [(0.8056, False), (0.81, False), (0.8101, True),
+                                           (0.95, True)])
+def test_kappa_row_is_the_papers_strict_bound(kappa, within):
+    par, check, sim_qrm, conv, hw_qrm = _sim_inputs()
+    sim_qrm = sim_qrm.assign(kappa_at_vmax=[kappa, 0.99])
+    t = _table(_seed_fits(_targets_fits()), sim_qrm=sim_qrm)
+    row = t.loc["kappa_v at the QR_M peak velocity (smallest over masses)"]
+    assert bool(row["within"]) is within and row["reproduced_value"] == kappa
+    if not within:
+        assert "below 0.81" in row["note"]
+    if kappa == 0.8056:
+        assert "rounds to 0.81" in row["note"]
+
+
+def test_kappa_row_says_when_rounding_does_not_save_it():
+    par, check, sim_qrm, conv, hw_qrm = _sim_inputs()
+    t = _table(_seed_fits(_targets_fits()), sim_qrm=sim_qrm.assign(kappa_at_vmax=[0.80, 0.9]))
+    assert "below it even after rounding" in t.loc[
+        "kappa_v at the QR_M peak velocity (smallest over masses)", "note"]
+
+
+def test_qrf_row_ratio_to_its_bound_per_force():
+    par, check, *_ = _sim_inputs()
+    ok = rp.qrf_row(check.assign(velocity_m_s=check["v_hyperbola_m_s"] + [0.99e-6, -0.5e-6]))
+    assert ok["reproduced_value"] == pytest.approx(0.99) and ok["within"]
+    bad = rp.qrf_row(check.assign(velocity_m_s=check["v_hyperbola_m_s"] + [1.01e-6, 0.0]))
+    assert bad["reproduced_value"] == pytest.approx(1.01) and not bad["within"]
+
+
+def test_convergence_row_uses_the_configured_tolerance():
+    par, check, sim_qrm, conv, hw_qrm = _sim_inputs()
+    conv = conv.assign(rel_deviation=[0.004, 0.006])
+    sf = _seed_fits(_targets_fits())
+    q = "QR_M state 5 s after release (no stop rule) vs kappa_v = 0 hyperbola: max relative " \
+        "deviation"
+    assert _table(sf, convergence=conv, convergence_tolerance=0.01).loc[q, "within"]
+    assert not _table(sf, convergence=conv, convergence_tolerance=0.005).loc[q, "within"]
+
+
+def test_kinds_and_counts_identities_never_counted():
+    t = _table(_seed_fits(_targets_fits())).reset_index()
+    assert set(t["kind"]) == {"reproduction", "identity"}
+    ident = t[t["kind"] == "identity"]["quantity"].tolist()
+    assert any("two velocity maxima" in q for q in ident)  # calibrated Fig. 5 signatures
+    assert any("F_CE at v_max vs m g" in q for q in ident)
+    fig5 = t[t["quantity"].str.contains("two velocity maxima|step")]
+    assert (fig5["note"].str.startswith("calibrated")).all()
+    rep = t[t["kind"] == "reproduction"]
+    line = rp.count_line(t)
+    assert line.startswith(f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**")
+    # an identity that fails does not change the count of reproductions
+    t2 = t.copy()
+    t2.loc[t2["kind"] == "identity", "within"] = False
+    assert rp.count_line(t2).split(";")[0] == line.split(";")[0]
+    non_hw = t[~t["source"].str.startswith("hw/")]
+    assert (non_hw["n_seeds"] == 1).all()
+
+
+def test_row_kind_must_be_known():
+    with pytest.raises(ValueError, match="kind"):
+        rp._row("x", 0, 0, 0, 1, "", "", kind="reproductions")
+
+
+# --- calibration loss, within, rank ------------------------------------------------------------
+
+def _metrics(**over):
+    m = {n: t for n, (t, _, _) in TARGETS.items()}
+    m.update(fraction_two_maxima=0.5, second_maximum_takes_over=True)
+    m.update(over)
+    return m
+
+
+def test_loss_zero_at_targets_and_each_term_in_half_band_units():
+    assert calibrate.loss(_metrics()) == 0.0
+    for name, (target, lo, hi) in TARGETS.items():
+        half = (hi - lo) / 2
+        assert calibrate.loss(_metrics(**{name: hi})) == pytest.approx(((hi - target) / half) ** 2)
+        assert calibrate.loss(_metrics(**{name: lo})) == pytest.approx(((target - lo) / half) ** 2)
+        assert calibrate.loss(_metrics(**{name: np.nan})) == 100.0
+    assert calibrate.loss(_metrics(fraction_two_maxima=0.0)) == 4.0
+    assert calibrate.loss(_metrics(second_maximum_takes_over=False)) == 1.0
+    assert calibrate.loss(_metrics(fraction_two_maxima=0.0,
+                                   second_maximum_takes_over=False)) == 5.0
+
+
+def test_calibration_within_inclusive_edges_per_name():
+    for name, (target, lo, hi) in TARGETS.items():
+        for v, ok in ((lo, True), (hi, True), (np.nextafter(lo, -np.inf), False),
+                      (np.nextafter(hi, np.inf), False)):
+            w = calibrate.within(_metrics(**{name: v}))
+            assert w[name] is ok
+            assert all(w[o] for o in TARGETS if o != name)
+
+
+def test_rank_prefers_more_bands_then_lower_loss():
+    inside = _metrics()
+    one_out = _metrics(hw_qrf_D_PDE_max_N_s_m=600.0)
+    rows = [
+        {**one_out, "loss": 0.5},  # lower loss, but a band missed
+        {**inside, "loss": 2.0},
+        {**inside, "loss": 1.0},
+        {**inside, "loss": np.inf},  # a failed evaluation
+    ]
+    order = sorted(range(len(rows)), key=lambda i: calibrate.rank(rows[i]))
+    assert order == [2, 1, 0, 3]
