@@ -138,8 +138,8 @@ def differentiate(x, dt_s, window_s, polyorder):
     if n % 2 == 0:
         n += 1
     x = np.asarray(x, dtype=float)
-    if x.size < n:
-        raise ExtractionError(f"recording of {x.size} samples is shorter than the filter ({n})")
+    if x.shape[-1] < n:
+        raise ExtractionError(f"recording of {x.shape[-1]} samples is shorter than the filter ({n})")
     smooth = savgol_filter(x, n, polyorder, deriv=0, mode="interp")
     deriv = savgol_filter(x, n, polyorder, deriv=1, delta=dt_s, mode="interp")
     return smooth, deriv
@@ -266,11 +266,41 @@ def _runs(recordings, where):
         yield run_id, run.sort_values("time_s", kind="mergesort"), f"{where} run_id={run_id}"
 
 
+def _runs_with_signals(recordings, filt, where):
+    """(run_id, run, where, signals) of every run.  Runs recorded on one common time grid (the
+    emulated rig, every seed and repeat) are filtered together, one Savitzky-Golay call per
+    signal over a (runs, samples) array (row by row the same filter as ``run_signals``);
+    others run by run."""
+    runs = list(_runs(recordings, where))
+    t0 = runs[0][1]["time_s"].to_numpy(dtype=float) if runs else None
+    same = runs and all(r["time_s"].size == t0.size and
+                        np.array_equal(r["time_s"].to_numpy(dtype=float), t0) for _, r, _ in runs)
+    has_y1 = "y1_m" in recordings and bool(np.all(np.isfinite(recordings["y1_m"])))
+    if not same or len(runs) < 2:
+        for run_id, run, w in runs:
+            yield run_id, run, w, run_signals(run, filt, w)
+        return
+    dt = _sample_interval(t0, runs[0][2])
+    wnd, p = filt["velocity_window_s"], filt["velocity_polyorder"]
+
+    def stack(col):
+        return np.vstack([r[col].to_numpy(dtype=float) for _, r, _ in runs])
+
+    _, v2 = differentiate(stack("y2_m"), dt, wnd, p)
+    F, _ = differentiate(stack("force_N"), dt, wnd, p)
+    v1 = differentiate(stack("y1_m"), dt, wnd, p)[1] if has_y1 else None
+    for i, (run_id, run, w) in enumerate(runs):
+        sig = {"t": t0, "v2": v2[i], "F": F[i]}
+        if v1 is not None:
+            sig["v1"] = v1[i]
+        yield run_id, run, w, sig
+
+
 def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
     """One point per recorded QR_F run: filtered v2 and F ``t_eval_s`` after release."""
     rows = []
-    for run_id, run, w in _runs(recordings, where):
-        p = recorded_qrf_point(run_signals(run, filt, w), t_eval_s, w)
+    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+        p = recorded_qrf_point(sig, t_eval_s, w)
         rows.append({"run_id": run_id, "F_ext_N": float(run["F_ext_N"].iloc[0]),
                      "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)
@@ -279,8 +309,8 @@ def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
 def recordings_qrm_points(recordings, filt, convergence_window_s, where="QR_M"):
     """One row per recorded QR_M run: v_max, F there, maxima, convergence point."""
     rows = []
-    for run_id, run, w in _runs(recordings, where):
-        p = recorded_qrm_point(run_signals(run, filt, w), convergence_window_s, w, filt)
+    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+        p = recorded_qrm_point(sig, convergence_window_s, w, filt)
         rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
                      "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)
@@ -289,8 +319,8 @@ def recordings_qrm_points(recordings, filt, convergence_window_s, where="QR_M"):
 def recordings_kappa_points(recordings, filt, kappa_targets, min_speed_m_s, where="QR_M"):
     """kappa_v iso-points of every recorded QR_M run that has y1."""
     rows = []
-    for run_id, run, w in _runs(recordings, where):
-        for r in recorded_kappa_points(run_signals(run, filt, w), kappa_targets, min_speed_m_s):
+    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+        for r in recorded_kappa_points(sig, kappa_targets, min_speed_m_s):
             rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
                          "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **r})
     cols = ["run_id", "mass_kg", "repeat", *(["seed"] if "seed" in recordings else []),
