@@ -202,3 +202,21 @@ def test_trusted_fit_keeps_its_colour():
     st = figures.fit_style({"D_PDE_max_N_s_m": 400.0, "R_PDE": 0.15, "r_squared": 0.95,
                             "trusted": True, "trust_reason": ""}, figures.GREEN)
     assert st["color"] == figures.GREEN and st["ls"] == "-" and "not trusted" not in st["label"]
+
+
+def test_calibration_on_a_seed_list_is_the_single_seed_calibration(muscle, geometry):
+    """calibration.seeds = [20120211] replays exactly the noise the shipped search used
+    (hw.seed 20120211 before the split), so the shipped rig values stay its result."""
+    cfg = default_config()
+    rig = rigmod.Rig.from_config(rig_values(cfg["hw"]["rig"]))
+    ctx = dict(muscle=muscle, geometry=geometry, rig=rig,
+               forces_N=qrf_forces_N(muscle.F_max_N, 0.2, 5), masses_kg=np.array([0.2, 0.5, 0.8]),
+               qrf_repeats=1, qrm_repeats=1, t_release_s=0.5, t_eval_s=0.5, qrf_after_s=0.55,
+               qrm_after_s=0.4, filt=cfg["extract"], conv_window_s=0.1, fit_cfg=cfg["fit"])
+    from qrmuscle import calibrate
+
+    one, pf1, _ = calibrate.evaluate(seed=20120211, **ctx)
+    lst, pf2, _ = calibrate.evaluate(seed=cfg["calibration"]["seeds"], **ctx)
+    assert cfg["calibration"]["seeds"] == [20120211]
+    np.testing.assert_array_equal(pf1["velocity_m_s"], pf2["velocity_m_s"])
+    assert one == lst
