@@ -78,7 +78,8 @@ if "beyond" in config:
         params:
             study=lambda w: config["beyond"][w.study],
             rig=config["hw"]["rig"],
-            seed=config["hw"]["seeds"][0],
+            # the former hw.seed: docs/beyond.md's design numbers stay (not a judged row)
+            seed=config["calibration"]["seeds"][0],
             t_eval_s=config["qrf"]["t_eval_s"],
             force_min_N=config["qrf"]["force_min_N"],
             extract=config["extract"],
