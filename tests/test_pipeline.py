@@ -98,8 +98,10 @@ def test_full_run_numbers_are_the_physics(finished):
     qrm = read_parquet(wd / "results" / M / "sim" / "qrm_points.parquet")
     np.testing.assert_allclose(qrm["force_at_vmax_N"], qrm["mass_kg"] * 9.81, rtol=1e-6)
     fits = read_parquet(wd / "results" / M / "fits.parquet").set_index("dataset")
-    assert fits.loc["sim_qrf", "D_PDE_max_N_s_m"] == pytest.approx((A + F) / B, rel=1e-6)
-    assert fits.loc["sim_qrf", "r_squared"] == pytest.approx(1.0, abs=1e-9)
+    # the integrated QR_F points sit within their computed bound (~1e-4 relative here) of Eq. 7,
+    # so the fit recovers D to that order, no longer to rounding
+    assert fits.loc["sim_qrf", "D_PDE_max_N_s_m"] == pytest.approx((A + F) / B, rel=1e-3)
+    assert fits.loc["sim_qrf", "r_squared"] == pytest.approx(1.0, abs=1e-6)
     assert {"sim_qrf", "sim_qrm", "hw_qrf", "hw_qrm"} <= set(fits.index)
     cfg = tiny_config()
     rec = read_parquet(wd / "results" / M / "hw" / "qrf_recordings.parquet")
