@@ -1,6 +1,7 @@
 """Rule calibrate_rig: search the rig's unknown values (within physical bounds) so that the
 emulated rig's fits come closest to the paper's hardware numbers.  Not part of `all`: its
-result is copied into config/config.yaml (hw.rig) so the default run does not repeat it."""
+result is copied into config/config.yaml (hw.rig) so the default run does not repeat it.  Its
+noise comes from calibration.seeds only (the report's hw.seeds are never searched on)."""
 
 import numpy as np
 import pandas as pd
@@ -25,17 +26,18 @@ ctx = dict(
     t_eval_s=params.qrf["t_eval_s"], qrf_after_s=params.hw["qrf_record_after_s"],
     qrm_after_s=params.hw["qrm_record_after_s"], filt=params.extract,
     conv_window_s=params.extract["convergence_window_s"], fit_cfg=params.fit,
-    seed=params.hw["seed"],
+    seed=list(params.seeds),
 )
 base = rig_values(params.hw["rig"])
 history, best, best_row = calibrate.search(
     base, ctx, list(calibrate.BOUNDS), n_lhs=params.search["n_lhs"],
-    n_nelder_mead=params.search["n_nelder_mead"], seed=params.hw["seed"], workers=snakemake.threads,
+    n_nelder_mead=params.search["n_nelder_mead"], seed=params.seeds[0], workers=snakemake.threads,
     log=log.info,
 )
 hist = pd.DataFrame(history)
 hist["error"] = hist["error"].astype(str)
-write_parquet(snakemake.output.search, hist, prov(snakemake, "calibration", seed=params.hw["seed"]))
+write_parquet(snakemake.output.search, hist,
+              prov(snakemake, "calibration", seed=list(params.seeds)))
 rig = {k: dict(v) for k, v in params.hw["rig"].items()}
 for k, v in best.items():
     rig[k]["value"] = float(f"{v:.4g}")

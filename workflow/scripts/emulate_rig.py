@@ -1,4 +1,5 @@
-"""Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4)."""
+"""Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4), every
+run once per report seed (hw.seeds, all seeds advanced together; column ``seed``)."""
 
 import numpy as np
 
@@ -18,12 +19,12 @@ rig = Rig.from_config(rig_values(params.rig))
 if params.kind == "qrf":
     forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
     table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"], params.t_release_s,
-                         params.record_after_s, params.seed)
+                         params.record_after_s, params.seeds)
     kind = "hw_qrf_recordings"
 else:
     table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.masses_kg), params.repeats,
-                         params.t_release_s, params.record_after_s, params.seed)
+                         params.t_release_s, params.record_after_s, params.seeds)
     kind = "hw_qrm_recordings"
-log.info("%s: %d runs, %d samples", params.kind, int(table["run_id"].max()) + 1,
-         table["run_id"].size)
-write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=params.seed))
+log.info("%s: %d runs (%d seeds), %d samples", params.kind, int(table["run_id"].max()) + 1,
+         len(params.seeds), table["run_id"].size)
+write_parquet(snakemake.output.recordings, table, prov(snakemake, kind, seed=list(params.seeds)))

@@ -1,7 +1,9 @@
-"""Rule fit_hyperbolas: lmfit of Eq. 7 (kappa_v = 0, F_AE,max fixed) to each dataset."""
+"""Rule fit_hyperbolas: lmfit of Eq. 7 (kappa_v = 0, F_AE,max fixed) to each dataset (the
+hardware rows of fits.parquet pool every report seed), and to each report seed's hardware
+points alone (hw/seed_fits.parquet: the reproduction table's medians)."""
 
 from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.fit import fit_table
+from qrmuscle.fit import fit_table, seed_fit_table
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "fit_hyperbolas", muscle="rat_gastrocnemius")
@@ -14,3 +16,6 @@ datasets = {
 table = fit_table(datasets, par, snakemake.params.fit, free_F_max=("hw_qrf", "hw_qrm"))
 log.info("fits:\n%s", table.to_string())
 write_parquet(snakemake.output.fits, table, prov(snakemake, "fits"))
+per_seed = seed_fit_table({k: datasets[k] for k in ("hw_qrf", "hw_qrm")}, par, snakemake.params.fit)
+log.info("per-seed hardware fits:\n%s", per_seed.to_string())
+write_parquet(snakemake.output.seed_fits, per_seed, prov(snakemake, "seed_fits"))

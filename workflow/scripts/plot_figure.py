@@ -1,6 +1,7 @@
 """Rules fig3_qrf, fig4_qrm, fig5_hw_trajectories, fig6_sim_trajectories, fig7_kappa."""
 
 import matplotlib.pyplot as plt
+import pandas as pd
 
 from qrmuscle import figures
 from qrmuscle.artefacts import read_parquet, write_png
@@ -23,11 +24,12 @@ if name == "fig3_qrf":
 elif name == "fig4_qrm":
     fig = figures.fig4_qrm(par, inp["sim_qrm"], inp.get("hw_qrm"), hw_fit)
 elif name == "fig5_hw_trajectories":
-    rec = inp["recordings"]
-    rec = rec[rec["repeat"] == 0]
+    rec, pts = inp["recordings"], inp["hw_qrm"]
+    first = {"repeat": 0, "seed": rec["seed"].min()} if "seed" in rec else {"repeat": 0}
+    rec = rec[(rec[list(first)] == pd.Series(first)).all(axis=1)]  # one run per mass
+    pts = pts[(pts[list(first)] == pd.Series(first)).all(axis=1)]
     sig = recordings_signals(rec, snakemake.params.extract)
-    pts = inp["hw_qrm"]
-    fig = figures.fig5_hw_trajectories(par, sig, pts[pts["repeat"] == 0])
+    fig = figures.fig5_hw_trajectories(par, sig, pts)
 elif name == "fig6_sim_trajectories":
     fig = figures.fig6_sim_trajectories(par, inp["trajectories"], inp["sim_qrm"])
 elif name == "fig7_kappa":

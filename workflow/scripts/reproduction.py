@@ -1,18 +1,36 @@
-"""Rule reproduction: SPEC section 6 numbers beside the pipeline's (Parquet and markdown)."""
+"""Rule reproduction: SPEC section 6 numbers beside the pipeline's (Parquet and markdown), the
+hardware rows as medians over the report seeds; the per-seed table docs/calibration.md quotes."""
 
 from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact
-from qrmuscle.reproduction import markdown, reproduction_table
+from qrmuscle.pipeline import muscle_from_row
+from qrmuscle.reproduction import (
+    markdown,
+    qrf_check,
+    reproduction_table,
+    seed_table_markdown,
+)
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "reproduction", muscle="rat_gastrocnemius")
 log = setup(snakemake)
+params = snakemake.params
 inp = {k: read_parquet(v) for k, v in snakemake.input.items()}
 par = inp["parameters"].iloc[0].to_dict()
 traj = inp["trajectories"]
 F_s0 = float(traj.loc[traj["time_s"] == 0.0, "force_N"].iloc[0])
-table = reproduction_table(par, inp["sim_qrf"], inp["sim_qrm"], inp["fits"], inp["hw_qrm"], F_s0)
+qtraj = inp["qrf_trajectories"]
+at_release = qtraj[qtraj["time_s"] == 0.0].set_index("F_ext_N")["force_N"]
+pts = inp["sim_qrf"]
+check = qrf_check(pts, at_release.loc[pts["F_ext_N"]].to_numpy(),
+                  muscle_from_row(par, params.q_AE), params.load_bandwidth_Hz, params.t_eval_s,
+                  params.solver["rtol"], params.solver["atol"])
+log.info("QR_F check:\n%s", check.to_string())
+table = reproduction_table(par, check, inp["sim_qrm"], inp["convergence"], inp["seed_fits"],
+                           inp["hw_qrm"], inp["kappa_points"], F_s0, params.convergence_tolerance)
 log.info("\n%s", table.to_string())
 write_parquet(snakemake.output.table, table, prov(snakemake, "reproduction"))
 write_text_artefact(snakemake.output.markdown, markdown(table, snakemake.wildcards.muscle,
                                                 bool(table["paper_muscle"].all())),
+                    prov(snakemake, "table_markdown"))
+write_text_artefact(snakemake.output.seeds, seed_table_markdown(inp["seed_fits"], inp["hw_qrm"]),
                     prov(snakemake, "table_markdown"))

@@ -1,4 +1,5 @@
-"""Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force (Eq. 14)."""
+"""Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force against a load
+with a first-order force lag (qrf.load_bandwidth_Hz), integrated to t_eval_s (Eqs. 13, 14)."""
 
 from qrmuscle.artefacts import read_parquet, write_parquet
 from qrmuscle.config import qrf_forces_N
@@ -17,10 +18,10 @@ forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["s
 res = simulate_qrf(
     muscle, geometry, solver_from(params.solver), forces_N, params.t_release_s,
     params.qrf["t_eval_s"], params.output["dt_s"],
-    dt_pre_s=params.output["prephase_dt_s"],
+    dt_pre_s=params.output["prephase_dt_s"], load_bandwidth_Hz=params.qrf["load_bandwidth_Hz"],
 )
 p_full = lane_params(muscle, geometry, forces_N.size)
-log.info("QR_F: %d forces_N, velocity range %.6g .. %.6g m/s", forces_N.size,
+log.info("QR_F: %d forces, velocity range %.6g .. %.6g m/s", forces_N.size,
          res.velocity_m_s.min(), res.velocity_m_s.max())
 write_parquet(
     snakemake.output.trajectories,
