@@ -18,7 +18,7 @@ CONTRACT = {
         "mass_kg", "time_s", "y1_m", "y2_m", "velocity_m_s", "force_N", "kappa_v"],
     f"{M}/sim/qrm_points.parquet": [
         "mass_kg", "t_vmax_s", "v_max_m_s", "force_at_vmax_N", "kappa_at_vmax", "v_end_m_s",
-        "force_end_N"],
+        "force_end_N", "peak_kind"],
     f"{M}/sim/kappa_points.parquet": [
         "mass_kg", "kappa_target", "time_s", "force_N", "velocity_m_s"],
     f"{M}/fits.parquet": [
@@ -28,7 +28,8 @@ CONTRACT = {
     f"{M}/hw/qrm_recordings.parquet": [
         "run_id", "mass_kg", "repeat", "time_s", "y1_m", "y2_m", "force_N"],
     f"{M}/hw/qrf_points.parquet": ["F_ext_N", "repeat", "force_N", "velocity_m_s"],
-    f"{M}/hw/qrm_points.parquet": ["mass_kg", "repeat", "v_max_m_s", "force_at_vmax_N"],
+    f"{M}/hw/qrm_points.parquet": ["mass_kg", "repeat", "v_max_m_s", "force_at_vmax_N",
+                                   "peak_kind"],
     f"{M}/reproduction.parquet": [
         "quantity", "paper_value", "reproduced_value", "tolerance", "within"],
 }

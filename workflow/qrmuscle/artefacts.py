@@ -28,12 +28,12 @@ SCHEMA_VERSIONS = {
     "sim_qrf_points": 1,
     "sim_qrm_trajectories": 1,
     "sim_qrm_events": 1,
-    "sim_qrm_points": 1,
+    "sim_qrm_points": 2,  # 2: peak_kind column (minimum | overdamped)
     "sim_kappa_points": 1,
     "hw_qrf_recordings": 1,
     "hw_qrm_recordings": 1,
     "hw_qrf_points": 1,
-    "hw_qrm_points": 1,
+    "hw_qrm_points": 2,  # 2: peak_kind column (minimum | overdamped)
     "hw_kappa_points": 2,  # 2: hyperbola_residual column
     "calibration": 1,
     "fits": 1,
@@ -50,8 +50,8 @@ SCHEMA_VERSIONS = {
     "identifiability": 1,
     "design_sensitivity": 1,
     "integrator_benchmark": 1,
-    "sweep_qrm_chunk": 1,
-    "sweep_qrm_points": 1,
+    "sweep_qrm_chunk": 2,  # 2: peak_kind column
+    "sweep_qrm_points": 2,  # 2: peak_kind column
 }
 PACKAGES = ("numpy", "scipy", "pandas", "pyarrow", "matplotlib", "lmfit", "numba", "snakemake")
 REPO_ROOT = Path(__file__).resolve().parents[2]

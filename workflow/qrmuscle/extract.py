@@ -39,12 +39,34 @@ def qrf_points(trajectories: pd.DataFrame, t_eval_s: float, muscle: str, dt_tol_
     )
 
 
+PEAK_MINIMUM, PEAK_OVERDAMPED = "minimum", "overdamped"
+
+
+def peak_kind(v_minima_m_s, v_end_m_s):
+    """Which instant is v_max: ``"minimum"`` when a located velocity minimum (acceleration zero,
+    F_CE = m g) is at least as fast as the end point, else ``"overdamped"``: the approach to the
+    steady state is monotone (no velocity minimum, e.g. a very stiff SE or a heavy damper), so
+    the fastest velocity of the run is its limit, the convergence point.  Returns (kind, index
+    of the minimum or -1)."""
+    v = np.asarray(v_minima_m_s, dtype=float)
+    if v.size:
+        j = int(np.argmin(v))
+        if v[j] <= v_end_m_s:
+            return PEAK_MINIMUM, j
+    return PEAK_OVERDAMPED, -1
+
+
 def qrm_points(events: pd.DataFrame, trajectories: pd.DataFrame, muscle_row, muscle: str,
                convergence_tolerance: float):
     """One row per mass from the located events and the trajectory's end point.
 
-    v_max is the most negative velocity among the located velocity minima; it is checked
-    against every trajectory sample (a sample faster than v_max means a missed event).
+    v_max is the most negative velocity among the located velocity minima (``peak_kind``
+    "minimum": F_CE = m g there); when the approach is monotone (no minimum at least as fast
+    as the end point) v_max is the limit of that approach: the velocity at the convergence
+    point (the run's last state, where the oscillation about the steady state has decayed to
+    the convergence criterion; within ``convergence_tolerance`` of the kappa_v = 0 hyperbola),
+    with F_CE and kappa_v there (``peak_kind`` "overdamped").  v_max is checked against every
+    trajectory sample (a sample faster than v_max means a missed event).
     The convergence point is the last sample; it must lie within ``convergence_tolerance``
     (relative velocity) of the kappa_v = 0 hyperbola.
     """
@@ -52,19 +74,25 @@ def qrm_points(events: pd.DataFrame, trajectories: pd.DataFrame, muscle_row, mus
     rows = []
     for mass, tr in trajectories.groupby("mass_kg", sort=True):
         ev = events[(events["mass_kg"] == mass) & (events["event"] == "vmax")]
-        if ev.empty:
-            raise ExtractionError(f"{muscle}: QR_M mass_kg={mass:g}: no velocity maximum found")
-        best = ev.iloc[int(np.argmin(ev["velocity_m_s"].to_numpy()))]
-        v_max = float(best["velocity_m_s"])
+        end = tr.iloc[-1]
+        v_end, F_end = float(end["velocity_m_s"]), float(end["force_N"])
+        kind, j = peak_kind(ev["velocity_m_s"].to_numpy(), v_end)
+        if kind == PEAK_MINIMUM:
+            best = ev.iloc[j]
+            t_v, v_max, F_v = float(best["time_s"]), float(best["velocity_m_s"]), float(
+                best["force_N"])
+            kappa_v = float(best["kappa_v"])
+        else:
+            t_v, v_max, F_v = float(end["time_s"]), v_end, F_end
+            kappa_v = float(end["kappa_v"]) if "kappa_v" in end else np.nan
         v_samples = tr["velocity_m_s"].to_numpy()
         slack = 1e-9 + 1e-7 * abs(v_max)
         if np.nanmin(v_samples) < v_max - slack:
             raise ExtractionError(
                 f"{muscle}: QR_M mass_kg={mass:g}: a sample ({np.nanmin(v_samples):.9g} m/s) is "
-                f"faster than the located v_max ({v_max:.9g} m/s): an extremum was missed"
+                f"faster than the located v_max ({v_max:.9g} m/s, {kind}): an extremum was "
+                "missed"
             )
-        end = tr.iloc[-1]
-        v_end, F_end = float(end["velocity_m_s"]), float(end["force_N"])
         v_hyp = float(hyperbola_velocity_m_s(F_end, F_max, D, R, 0.0))
         dev = abs(v_end / v_hyp - 1.0)
         if not np.isfinite(dev) or dev > convergence_tolerance:
@@ -76,15 +104,16 @@ def qrm_points(events: pd.DataFrame, trajectories: pd.DataFrame, muscle_row, mus
         rows.append(
             {
                 "mass_kg": mass,
-                "t_vmax_s": float(best["time_s"]),
+                "t_vmax_s": t_v,
                 "v_max_m_s": v_max,
-                "force_at_vmax_N": float(best["force_N"]),
-                "kappa_at_vmax": float(best["kappa_v"]),
+                "force_at_vmax_N": F_v,
+                "kappa_at_vmax": kappa_v,
                 "v_end_m_s": v_end,
                 "force_end_N": F_end,
                 "t_end_s": float(end["time_s"]),
                 "end_rel_deviation": dev,
                 "n_velocity_minima": int(len(ev)),
+                "peak_kind": kind,
             }
         )
     return pd.DataFrame(rows)
@@ -193,12 +222,17 @@ def velocity_maxima(sig, rel_prominence=0.1, rel_height=0.5):
 
 def recorded_qrm_point(sig, convergence_window_s, where):
     """QR_M: v_max (most negative filtered v2 after release), F there, which prominent
-    maximum it is, and the convergence point (means over the last ``convergence_window_s``)."""
+    maximum it is, and the convergence point (means over the last ``convergence_window_s``).
+
+    ``peak_kind``: "minimum" when the fastest sample lies before the convergence window (a
+    velocity peak inside the run), "overdamped" when it lies in that window (the speed rises
+    monotonically to its limit: v_max is the approach's end, not a peak)."""
     peaks, i = velocity_maxima(sig)
     if np.size(i) == 0 or sig["v2"][i] >= 0:
         raise ExtractionError(f"{where}: no shortening after release, no v_max")
     tail = sig["t"] >= sig["t"][-1] - convergence_window_s
     out = {
+        "peak_kind": PEAK_OVERDAMPED if tail[i] else PEAK_MINIMUM,
         "t_vmax_s": float(sig["t"][i]),
         "v_max_m_s": float(sig["v2"][i]),
         "force_at_vmax_N": float(sig["F"][i]),

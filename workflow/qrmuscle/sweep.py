@@ -16,12 +16,13 @@ import numpy as np
 import pandas as pd
 
 from . import model, qrm_kernel
+from .extract import PEAK_MINIMUM, PEAK_OVERDAMPED
 from .protocols import SimulationError, isometric_prephase, lane_params
 from .theory import G_M_S2, hyperbola_velocity_m_s
 
 POINT_COLUMNS = (
     "mass_kg", "t_vmax_s", "v_max_m_s", "force_at_vmax_N", "kappa_at_vmax", "v_end_m_s",
-    "force_end_N", "t_end_s", "end_rel_deviation", "n_velocity_minima",
+    "force_end_N", "t_end_s", "end_rel_deviation", "n_velocity_minima", "peak_kind",
 )
 
 
@@ -136,13 +137,14 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         raise SimulationError(
             f"{muscle.name}: QR_M sweep {labels[i]}: could not meet rtol={solver.rtol:g}, "
             f"atol={solver.atol:g} within {solver.max_steps} steps ({failed.size} such masses)")
-    if np.any(res["n_velocity_minima"] == 0):
-        i = int(np.nonzero(res["n_velocity_minima"] == 0)[0][0])
-        raise SimulationError(f"{muscle.name}: QR_M sweep {labels[i]}: no velocity maximum found")
-    y_best, t_best = res["y_vmax"], res["t_vmax_s"]
+    y_end, t_end = res["y_end"], res["t_end_s"]
+    # v_max: the most negative velocity minimum, or the convergence point of a monotone
+    # (overdamped) approach, exactly as extract.peak_kind decides for simulate_qrm's events
+    minimum = (res["n_velocity_minima"] > 0) & (res["y_vmax"][:, 2] <= y_end[:, 2])
+    y_best = np.where(minimum[:, None], res["y_vmax"], y_end)
+    t_best = np.where(minimum, res["t_vmax_s"], t_end)
     F_v = model.se_force_exact_N(y_best)  # Eq. 16
     v1 = model.y1_rate_m_s(F_v, p)  # Eq. 13
-    y_end, t_end = res["y_end"], res["t_end_s"]
     F_end = model.se_force_exact_N(y_end)
     v_end = y_end[:, 2]
     v_hyp = hyperbola_velocity_m_s(F_end, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0)
@@ -166,6 +168,7 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         "t_end_s": t_end,
         "end_rel_deviation": dev,
         "n_velocity_minima": res["n_velocity_minima"].astype(np.int64),
+        "peak_kind": np.where(minimum, PEAK_MINIMUM, PEAK_OVERDAMPED).astype(object),
         "converged": res["converged"],
     }
 
