@@ -96,7 +96,34 @@ def _sweep_errors(config) -> list[str]:
     lo, hi = sw.get("mass_fraction_min"), sw.get("mass_fraction_max")
     if _num(lo) and _num(hi) and lo > hi:
         errs.append(f"sweep.mass_fraction_min = {lo} must not exceed sweep.mass_fraction_max = {hi}")
+    if on and sw.get("muscle") in muscles and _num(lo) and 0 < lo < 1:
+        errs += _sweep_stiffness_errors(config, sw["muscle"], lo)
     return errs
+
+
+def _sweep_stiffness_errors(config, name, fraction):
+    """The sweep's compiled kernel is explicit only: a stiff lightest mass (the stiffest; see
+    ``stiffness.predicted_steps``) is refused here, not after minutes of integration."""
+    from .stiffness import eigenrates_1_s, predicted_steps, stiffness_message
+    from .theory import derive_pde_parameters
+
+    m = config["muscles"][name]
+    try:
+        R, D = derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], m["kappa_v"])
+        qrm, solver = config["qrm"], config["solver"]
+        mass = fraction * m["F_max_N"] / G_M_S2
+        n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
+                                  qrm["convergence_tolerance"], config["t_release_s"]))
+        over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return []  # reported by the schema and the other checks
+    limit = int(config["solver"].get("stiff_steps", 50_000))
+    if n > limit and over:
+        return ["sweep: " + stiffness_message(name, m["k_SE_N_m"], D, fraction * m["F_max_N"]
+                                              / G_M_S2, n, limit)
+                + " (the sweep's compiled kernel has no implicit fallback; or raise "
+                "sweep.mass_fraction_min)"]
+    return []
 
 
 def _beyond_errors(config) -> list[str]:

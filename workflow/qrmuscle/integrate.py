@@ -14,7 +14,14 @@ components), dense output and events, exactly as if it were integrated alone:
   derivative, so a discontinuity of the right-hand side is never stepped over (an event
   function that is exactly 0 at a restart is tracked from the side its direction needs);
 * lanes that reach their end time (or are stopped by a handler) drop out of the batch, so the
-  per-lane cost does not depend on how long the slowest lane runs.
+  per-lane cost does not depend on how long the slowest lane runs;
+* ``max_step`` (per lane) bounds every step: events are sign changes between the ends of a
+  step, so two roots inside one step cancel and vanish; a caller that knows its oscillation
+  period T bounds the step below T / 2 (``protocols.simulate_qrm``: T / 8), so successive
+  roots of an oscillating event function fall into different steps;
+* ``implicit`` lanes (stiff ones, see ``stiffness.py``) are integrated instead by SciPy's
+  Radau IIA (order 5, L-stable), one lane at a time with the same events, handler, t_eval
+  and step bound, and reported in the same result.
 """
 
 from __future__ import annotations
@@ -295,6 +302,77 @@ class _DeferredRoots:
         rec_y.append(_interp(y_lo, h, Q, hi))
 
 
+def _implicit_lane(rhs, i, t, y, t_stop, params, rtol, atol, events, t_eval, y_eval,
+                   max_steps, h_max, status, message, n_steps, n_rej, rec):
+    """Lane ``i`` by SciPy's Radau IIA (stiff problems), in place in the result arrays.
+
+    Same contract as the explicit loop: events (sign changes between step ends, in their
+    directions) located on the dense output to machine precision by brentq; a terminal event
+    calls ``events.on_terminal`` and restarts the lane from the located state with fresh
+    parameters; t_eval from the dense output; the step bounded by ``h_max``.
+    """
+    from scipy.integrate import solve_ivp
+
+    rec_lane, rec_ev, rec_t, rec_y = rec
+    one = np.array([i])
+    ti, yi = float(t[i]), y[i].copy()
+    for _restart in range(10_000):
+        p1 = _take(params, one)
+
+        def f(tt, yy, p1=p1):
+            return rhs(np.array([tt]), yy[None, :], p1)[0]
+
+        evs = []
+        if events is not None:
+            for j, d in enumerate(events.direction):
+                def g(tt, yy, j=j, p1=p1):
+                    return float(events.fun(np.array([tt]), yy[None, :], p1)[0, j])
+                g.direction = float(d)
+                g.terminal = bool(events.terminal[j])
+                evs.append(g)
+        sol = solve_ivp(f, (ti, float(t_stop[i])), yi, method="Radau", rtol=rtol, atol=atol,
+                        events=evs or None, dense_output=True,
+                        max_step=float(h_max) if np.isfinite(h_max) else np.inf)
+        n_steps[i] += sol.t.size - 1
+        t_last = float(sol.t[-1])
+        if t_eval is not None:
+            sel = (t_eval > ti) & (t_eval <= t_last)
+            if np.any(sel):
+                y_eval[i, sel] = sol.sol(t_eval[sel]).T
+        term_j, term_t = -1, np.inf
+        for j in range(len(evs)):
+            for te, ye in zip(sol.t_events[j], sol.y_events[j]):
+                if te <= ti and _restart:  # the restart point itself is no new crossing
+                    continue
+                rec_lane.append(one)
+                rec_ev.append(np.array([j]))
+                rec_t.append(np.array([te]))
+                rec_y.append(np.asarray(ye)[None, :])
+                if evs[j].terminal and te < term_t:
+                    term_j, term_t = j, float(te)
+        if sol.status < 0 or n_steps[i] > max_steps:
+            status[i] = STATUS_FAILED
+            why = sol.message if sol.status < 0 else f"more than {max_steps} steps"
+            message[i] = (f"could not meet rtol={rtol:g}, atol={atol:g} at t={t_last:.9g} s "
+                          f"(implicit Radau: {why})")
+            t[i], y[i] = t_last, sol.y[:, -1]
+            return
+        if term_j < 0:
+            t[i], y[i] = t_last, sol.y[:, -1]
+            status[i] = STATUS_DONE
+            return
+        yc = sol.sol(term_t)
+        y_new, stop = events.on_terminal(one, np.array([term_j]), np.array([term_t]),
+                                         yc[None, :], params)
+        ti, yi = term_t, np.asarray(y_new, dtype=float)[0].copy()
+        if bool(np.asarray(stop)[0]):
+            t[i], y[i] = ti, yi
+            status[i] = STATUS_STOPPED
+            return
+    status[i] = STATUS_FAILED
+    message[i] = f"more than 10000 restarts at terminal events (t={ti:.9g} s)"
+
+
 def solve_batch(
     rhs: Callable,
     t0,
@@ -306,11 +384,15 @@ def solve_batch(
     events: Events | None = None,
     t_eval=None,
     max_steps: int = 200_000,
+    max_step=None,
+    implicit=None,
 ) -> BatchResult:
     """Integrate dy/dt = rhs(t, y, p) for n lanes from t0 to t_end.
 
     rhs(t (k,), y (k, m), p {name: (k,)}) -> (k, m).  t0 and t_end are scalars or (n,)
     arrays.  rtol/atol are the usual mixed tolerances, applied per lane and component.
+    ``max_step``: None or a scalar / (n,) upper bound of the step size.  ``implicit``: None
+    or a boolean (n,) mask of lanes integrated by the implicit fallback (``_implicit_lane``).
     """
     y = np.array(y0, dtype=float, copy=True)
     n, m = y.shape
@@ -338,10 +420,20 @@ def solve_batch(
     direction = np.asarray(events.direction, dtype=int) if events else None
     terminal = np.asarray(events.terminal, dtype=bool) if events else None
 
+    h_max = np.broadcast_to(np.asarray(np.inf if max_step is None else max_step, dtype=float),
+                            (n,)).copy()
+    stiff = (np.zeros(n, dtype=bool) if implicit is None
+             else np.broadcast_to(np.asarray(implicit, dtype=bool), (n,)))
+    for i in np.nonzero(stiff & (t < t_stop))[0]:
+        _implicit_lane(rhs, i, t, y, t_stop, params, rtol, atol, events, t_eval, y_eval,
+                       max_steps, h_max[i], status, message, n_steps, n_rej,
+                       (rec_lane, rec_ev, rec_t, rec_y))
+
     # Active lanes in compact form.
-    gid = np.nonzero(t < t_stop)[0]
-    status[t >= t_stop] = STATUS_DONE
+    gid = np.nonzero((t < t_stop) & ~stiff)[0]
+    status[(t >= t_stop) & ~stiff] = STATUS_DONE
     ta, ya, tsa = t[gid], y[gid], t_stop[gid]
+    hma = h_max[gid]
     pa = _take(params, gid)
     fa = rhs(ta, ya, pa) if gid.size else np.zeros((0, m))
     ha = _initial_step(rhs, ta, ya, fa, pa, tsa, rtol, atol) if gid.size else np.zeros(0)
@@ -350,7 +442,7 @@ def solve_batch(
     K = np.empty((7,) + ya.shape)
 
     while gid.size:
-        ha = np.minimum(ha, tsa - ta)
+        ha = np.minimum(np.minimum(ha, tsa - ta), hma)
         k_n = gid.size
         if K.shape[1] != k_n:
             K = np.empty((7, k_n, m))
@@ -505,6 +597,7 @@ def solve_batch(
                 )
             keep = ~finished
             gid, ta, ya, fa, ha, tsa = gid[keep], ta[keep], ya[keep], fa[keep], ha[keep], tsa[keep]
+            hma = hma[keep]
             rejected_before = rejected_before[keep]
             pa = {k: v[keep] for k, v in pa.items()}
             if ga is not None:

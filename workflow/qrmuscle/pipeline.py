@@ -48,4 +48,5 @@ def solver_from(solver_cfg) -> Solver:
         rtol=float(solver_cfg["rtol"]),
         atol=float(solver_cfg["atol"]),
         max_steps=int(solver_cfg.get("max_steps", Solver.max_steps)),
+        stiff_steps=int(solver_cfg.get("stiff_steps", Solver.stiff_steps)),
     )

@@ -49,6 +49,34 @@ class Solver:
     rtol: float = 1e-7
     atol: float = 1e-7
     max_steps: int = 500_000
+    # QR_M lanes predicted to need more explicit steps than this (stiffness.predicted_steps)
+    # run on the implicit fallback (SciPy Radau) instead
+    stiff_steps: int = 50_000
+
+
+# QR_M step bound as a fraction of sqrt(m / k_SE): pi / 4 = 1/8 of the spring-mass period, so
+# successive roots of an oscillating event function (half a period apart) never share a step
+EVENT_STEP_FRACTION = np.pi / 4
+
+
+def qrm_max_step_s(mass_kg, k_SE_N_m):
+    """The QR_M step bound per lane (see EVENT_STEP_FRACTION and integrate.solve_batch)."""
+    return EVENT_STEP_FRACTION * np.sqrt(np.asarray(mass_kg, dtype=float) / k_SE_N_m)
+
+
+def qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver, load_N=None):
+    """(implicit mask, predicted explicit steps) of QR_M lanes (stiffness.predicted_steps)."""
+    from .stiffness import eigenrates_1_s, predicted_steps
+
+    n_pred = predicted_steps(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+                             muscle.k_SE_N_m, mass_kg, t_max_s, convergence_tol, t_release_s,
+                             load_N)
+    # stiff: many steps *and* overdamped (fast rate >> slow rate); a long underdamped run
+    # needs its steps for accuracy (the oscillation must be resolved), an implicit method
+    # would not save them
+    _, _, over = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+                                muscle.k_SE_N_m, mass_kg, load_N)
+    return (n_pred > solver.stiff_steps) & over, n_pred
 
 
 def lane_params(muscle: Muscle, geometry: Geometry, n: int, **per_lane) -> dict:
@@ -235,6 +263,8 @@ def simulate_qrm(
 
     Events located on the dense output: every velocity minimum (acceleration zero, the
     candidate v_max), every crossing of each kappa target, the SE's slack/taut switches.
+    Every step is bounded by ``qrm_max_step_s`` (events never share a step), and lanes
+    predicted stiff (``qrm_stiff_lanes``) run on the implicit fallback (SciPy Radau).
     A lane stops once its oscillation about the steady state (F = m g on the kappa_v = 0
     hyperbola) has decayed to ``convergence_tol / 2`` of the steady velocity, which keeps the
     end point inside ``convergence_tol`` of the hyperbola; ``t_max_s`` is a safety cap.
@@ -261,9 +291,13 @@ def simulate_qrm(
         terminal=(True, False, True) + (False,) * len(kappa_targets),
         on_terminal=_qrm_on_terminal,
     )
+    stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver,
+                               model.qrm_load_N(p))
+    # a stiff lane is overdamped (fast rate >> slow rate): no oscillation, no period to bound
+    h_max = np.where(stiff, np.inf, qrm_max_step_s(mass_kg, muscle.k_SE_N_m))
     res = solve_batch(
         model.rhs_qrm, 0.0, y0, t_max_s, p, solver.rtol, solver.atol, events=ev,
-        t_eval=t_post, max_steps=solver.max_steps,
+        t_eval=t_post, max_steps=solver.max_steps, max_step=h_max, implicit=stiff,
     )
     _raise_failures(res, f"{muscle.name}: QR_M", labels)
     last = int(np.max(np.sum(np.isfinite(res.y_eval[:, :, 0]), axis=1)))

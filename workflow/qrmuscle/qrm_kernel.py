@@ -123,7 +123,7 @@ def _root(y0, h, Q, taut, mass, k, v_ss, conv_tol, which, g_lo, g_hi, ytmp, gtmp
 
 
 def _qrm_lanes(y_release, mass, v_ss, F_AE, F_max, D_max, R, k, t_end, rtol, atol, conv_tol,
-               max_steps, A, Cc, Bb, Ee, P):
+               max_steps, h_max, A, Cc, Bb, Ee, P):
     """Every lane from the release state to t_end (or convergence); returns per-lane arrays."""
     n = mass.size
     out_vmax = np.full((n, 4), np.nan)  # t, y1, u, v2 at the most negative velocity minimum
@@ -175,7 +175,7 @@ def _qrm_lanes(y_release, mass, v_ss, F_AE, F_max, D_max, R, k, t_end, rtol, ato
             if steps >= max_steps:
                 status[lane] = STATUS_FAILED
                 break
-            h = min(h, t_end - t)
+            h = min(min(h, t_end - t), h_max[lane])  # h_max: as solve_batch's max_step
             if h < 10 * max(abs(t) * 2.220446049250313e-16, 5e-324):
                 status[lane] = STATUS_FAILED
                 break
@@ -301,24 +301,27 @@ def _kernel():
 
 
 def qrm_lanes(muscle, y_release, mass_kg, t_end_s, rtol, atol, convergence_tol=0.0,
-              v_ss_m_s=None, max_steps=500_000):
+              v_ss_m_s=None, max_steps=500_000, max_step_s=None):
     """QR_M of every mass from one release state [y1, u, v2]: located velocity minima, the SE
     switches as restarts, optionally the convergence stop.
 
     Returns a dict of per-mass arrays: ``t_vmax_s`` and ``y_vmax`` (n, 3) at the most negative
     velocity minimum (NaN if none), ``n_velocity_minima``, ``t_end_s``, ``y_end`` (n, 3),
     ``converged`` and ``status`` (1 finished, -1 tolerance not met within max_steps).
+    ``max_step_s`` (scalar or per mass): step bound, as ``solve_batch``'s ``max_step``.
     """
     mass_kg = np.ascontiguousarray(mass_kg, dtype=float)
     v_ss = (np.zeros_like(mass_kg) if v_ss_m_s is None
             else np.ascontiguousarray(np.broadcast_to(v_ss_m_s, mass_kg.shape), dtype=float))
+    h_max = np.ascontiguousarray(np.broadcast_to(
+        np.inf if max_step_s is None else max_step_s, mass_kg.shape), dtype=float)
     fn = _kernel()
     vm, end, n_min, conv, status = fn(
         np.ascontiguousarray(y_release, dtype=float), mass_kg, v_ss,
         float(muscle.q_AE * muscle.F_max_N), float(muscle.F_max_N),
         float(muscle.D_PDE_max_N_s_m), float(muscle.R_PDE), float(muscle.k_SE_N_m),
         float(t_end_s), float(rtol), float(atol), float(convergence_tol), int(max_steps),
-        _A_ARR, _C_ARR, _B_ARR, _E_ARR, _P_ARR,
+        h_max, _A_ARR, _C_ARR, _B_ARR, _E_ARR, _P_ARR,
     )
     return {
         "t_vmax_s": vm[:, 0],

@@ -17,7 +17,9 @@ import pandas as pd
 
 from . import model, qrm_kernel
 from .extract import PEAK_MINIMUM, PEAK_OVERDAMPED
-from .protocols import SimulationError, isometric_prephase, lane_params
+from .protocols import (SimulationError, isometric_prephase, lane_params, qrm_max_step_s,
+                        qrm_stiff_lanes)
+from .stiffness import stiffness_message
 from .theory import G_M_S2, hyperbola_velocity_m_s
 
 POINT_COLUMNS = (
@@ -126,10 +128,20 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         mass_kg * G_M_S2, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0
     )
     p = lane_params(muscle, geometry, n, mass_kg=mass_kg, v_ss_m_s=v_ss)
+    # the kernel is explicit only: a stiff lane is refused before it runs for minutes
+    stiff, n_pred = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s,
+                                    solver)
+    if np.any(stiff):
+        i = int(np.nonzero(stiff)[0][0])
+        raise SimulationError(stiffness_message(muscle.name, muscle.k_SE_N_m,
+                                                muscle.D_PDE_max_N_s_m, mass_kg[i], n_pred[i],
+                                                solver.stiff_steps)
+                              + f" ({int(stiff.sum())} such masses in the sweep)")
     # the compiled QR_M kernel: solve_batch's method, events and convergence stop, per lane
     res = qrm_kernel.qrm_lanes(muscle, y0[0], mass_kg, t_max_s, solver.rtol, solver.atol,
                                convergence_tol=0.5 * convergence_tol, v_ss_m_s=v_ss,
-                               max_steps=solver.max_steps)
+                               max_steps=solver.max_steps,
+                               max_step_s=qrm_max_step_s(mass_kg, muscle.k_SE_N_m))
     labels = [f"mass_kg={m:.9g}" for m in mass_kg]
     failed = np.nonzero(res["status"] != 1)[0]
     if failed.size:

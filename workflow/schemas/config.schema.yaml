@@ -65,6 +65,12 @@ properties:
       rtol: {type: number, exclusiveMinimum: 0}
       atol: {type: number, exclusiveMinimum: 0}
       max_steps: {type: integer, minimum: 1}
+      stiff_steps:
+        type: integer
+        minimum: 1
+        description: >-
+          QR_M lanes predicted (qrmuscle.stiffness) to need more explicit steps than this, and
+          overdamped, run on the implicit fallback (SciPy Radau); default 50000
   model:
     type: object
     additionalProperties: false
