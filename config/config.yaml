@@ -104,13 +104,11 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     qrf_repeats: 2
     qrm_masses_kg: [0.1, 0.3, 0.6, 0.9]
     qrm_repeats: 2
-    qrm_t_max_s: 0.08     # QR_M simulated this long after release (v_max within ~40 ms)
+    qrm_t_max_time_scales: 1.0  # QR_M horizon: x the slowest mass's time to v_max (pi sqrt(m/k) at the lowest k bound)
     noise_velocity_m_s: 0.002  # sd of velocity noise (hardware QR_F scatter is ~2 mm/s)
     noise_time_s: 0.001   # sd of t_vmax noise (one 1 kHz sample)
     start_factors: [1.3, 0.8, 1.3]  # fits start at true value x factor (D, R, k_SE)
-    D_bounds_N_s_m: [10.0, 10000.0]
-    R_bounds: [0.01, 0.9]
-    k_SE_bounds_N_m: [500.0, 50000.0]
+    bound_factors: [0.2, 5.0]  # fit bounds: true value x [lo, hi] (D, R, k_SE); R_PDE's upper bound clipped at 0.999
     max_nfev: 10          # lmfit residual evaluations per fit (a handful: cheap default)
     rel_stderr_max: 0.5   # identifiable: finite stderr below 50 % of the estimate
   design:                 # one factor at a time around the calibrated rig (hw.rig); in `all`

@@ -121,15 +121,42 @@ def test_noise_free_data_recover_the_parameters(exact_observations, experiment):
     assert res["chisqr"] < 1e-12
 
 
+def test_unconverged_fit_reports_nothing_identifiable(exact_observations):
+    """A fit stopped by max_nfev is not a result: not trusted, k_SE not identifiable, though
+    its local stderr may look small (issue 10 item 6)."""
+    P = idf.Problem(MUSCLE, Geometry(), Solver(), PROTOCOL, exact_observations["qrm"])
+    rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 2, 0.5)
+    assert not res["success"] and not res["trusted"] and not res["converged"]
+    assert "did not converge" in res["trust_reason"] and "max_nfev = 2" in res["reason"]
+    assert not any(r["identifiable"] for r in rows)
+    rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 40, 0.5)
+    assert res["trusted"] and res["dof"] == len(P.obs) - 3 and res["at_bound"] == ""
+    assert {r["parameter"] for r in rows if r["identifiable"]} >= {"k_SE_N_m"}
+
+
+def test_bounds_and_horizon_follow_the_muscle():
+    b = idf.relative_bounds([400.0, 0.5, 1e5], [0.2, 5.0])
+    assert b["D_PDE_max_N_s_m"] == [80.0, 2000.0] and b["k_SE_N_m"] == [2e4, 5e5]
+    assert b["R_PDE"] == [0.1, idf.R_PDE_MAX] and idf.R_PDE_MAX < 1  # clipped into (0, 1)
+    with pytest.raises(idf.IdentifiabilityError, match="bound_factors"):
+        idf.relative_bounds([1.0, 0.1, 1.0], [1.2, 5.0])
+    # rat, 0.9 kg, lowest k 0.2 x 2401 N/m: half the spring-mass period pi sqrt(m / k)
+    t = idf.qrm_horizon_s(MUSCLE, [0.1, 0.9], 0.2, 1.0)
+    assert t == pytest.approx(np.pi * np.sqrt(0.9 / (0.2 * MUSCLE.k_SE_N_m)), rel=1e-12)
+
+
 def test_noisy_qrm_pins_k_SE_but_not_the_damper():
-    """With realistic noise QR_M determines k_SE to a few per cent, not R_PDE."""
+    """With realistic noise QR_M determines k_SE to a few per cent, not R_PDE: R runs to its
+    bound, so the fit is not trusted (issue 10/11: a fit at a bound is no result) and nothing
+    is reported identifiable, though k_SE's local standard error is small."""
     rng = np.random.default_rng(3)
     obs = idf.synthetic_observations(MUSCLE, Geometry(), Solver(), PROTOCOL, TRUTH, [], 1,
                                      [0.1, 0.3, 0.6, 0.9], 2, 0.002, 0.001, rng)
     P = idf.Problem(MUSCLE, Geometry(), Solver(), PROTOCOL, obs["qrm"])
-    rows, _ = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 15, 0.5)
+    rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 15, 0.5)
     by = {r["parameter"]: r for r in rows}
-    assert by["k_SE_N_m"]["identifiable"] and by["k_SE_N_m"]["rel_stderr"] < 0.05
+    assert not res["trusted"] and res["at_bound"] == "R_PDE"
+    assert not by["k_SE_N_m"]["identifiable"] and by["k_SE_N_m"]["rel_stderr"] < 0.05
     assert not by["R_PDE"]["identifiable"]
     assert by["k_SE_N_m"]["sensitivity"] > 10 * by["R_PDE"]["sensitivity"]
 

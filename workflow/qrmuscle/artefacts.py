@@ -47,7 +47,7 @@ SCHEMA_VERSIONS = {
     "external_kappa_points": 1,
     "external_kappa_trajectories": 1,
     "manifold_points": 1,
-    "identifiability": 1,
+    "identifiability": 2,  # 2: at_bound, dof, trusted, trust_reason, converged, reason
     "design_sensitivity": 1,
     "integrator_benchmark": 1,
     "sweep_qrm_chunk": 2,  # 2: peak_kind column

@@ -147,10 +147,16 @@ def _beyond_errors(config) -> list[str]:
                                 f"{mass * G_M_S2:.6g} N >= F_max_N = {F} (bound: mass < "
                                 f"{F / G_M_S2:.6g} kg)")
     ident = b.get("identifiability", {})
-    for key in ("D_bounds_N_s_m", "R_bounds", "k_SE_bounds_N_m"):
-        v = ident.get(key)
-        if isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v) and v[0] >= v[1]:
-            errs.append(f"beyond.identifiability.{key} = {v}: lower bound must be below upper")
+    v, sf = ident.get("bound_factors"), ident.get("start_factors")
+    if isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v):
+        if not v[0] < 1.0 < v[1]:
+            errs.append(f"beyond.identifiability.bound_factors = {v}: need lo < 1 < hi (the "
+                        "true values must lie inside the bounds)")
+        elif isinstance(sf, list) and all(_num(x) for x in sf):
+            for name, f in zip(("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m"), sf):
+                if not v[0] < f < v[1]:
+                    errs.append(f"beyond.identifiability.start_factors: {name} factor {f} "
+                                f"outside bound_factors ({v[0]}, {v[1]})")
     return errs
 
 

@@ -27,9 +27,10 @@ import numpy as np
 import pandas as pd
 
 from .manifold import peak_states
-from .protocols import Muscle, simulate_qrf, simulate_qrm
+from .protocols import Muscle, SimulationError, simulate_qrf, simulate_qrm
 
 PARAMETERS = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m")
+R_PDE_MAX = 0.999  # upper fit bound of R_PDE (Eq. 5: 0 < R_PDE < 1)
 KINDS = ("qrf_velocity_m_s", "qrm_v_max_m_s", "qrm_t_vmax_s")
 
 
@@ -233,25 +234,47 @@ def fit(problem: Problem, theta_start, bounds, vary=(True, True, True), max_nfev
     }
 
 
+def weighted_r_squared(problem: Problem, chisqr):
+    """R^2 of a fit on the noise-weighted observations: 1 - chi^2 / sum ((y - mean) / sigma)^2,
+    the mean taken per observation kind (velocities and times have different units)."""
+    z = problem.obs.assign(w=problem.value / problem.sigma)
+    tot = float(((z["w"] - z.groupby("kind")["w"].transform("mean")) ** 2).sum())
+    return 1.0 - float(chisqr) / tot if tot > 0 else np.nan
+
+
 def identify(problem: Problem, theta_true, theta_start, bounds, max_nfev, rel_stderr_max,
-             rel_step=1e-4):
+             rel_step=1e-4, r_squared_min=0.5):
     """Sensitivities at the start point, then a fit of the parameters the data can see.
 
-    A parameter is ``identifiable`` when its sensitivity column is non-zero and its fitted
-    relative standard error is at most ``rel_stderr_max``; ``bias_significant`` marks an
+    A parameter is ``identifiable`` when its sensitivity column is non-zero, the fit is
+    trusted (``fit.fit_quality``: success, no fitted parameter at a bound, dof >= 1, the
+    weighted R^2 of ``weighted_r_squared`` above ``r_squared_min``) and its fitted relative
+    standard error is at most ``rel_stderr_max``; ``bias_significant`` marks an
     estimate more than 2 standard errors from the true value (a model-data mismatch).  A parameter with zero sensitivity
     is held at its start value and reported with estimate, stderr and rel_error NaN.
     Returns (rows: one dict per parameter, fit result dict).
     """
+    from .fit import fit_quality
+
     J0 = jacobian_log(problem, theta_start, rel_step)
     sens, seen = sensitivity_table(J0)
     res = fit(problem, theta_start, bounds, tuple(bool(s) for s in seen), max_nfev, rel_step)
+    # the fit is a result only when trusted (fit.fit_quality: converged, nothing at a bound,
+    # dof >= 1, weighted R^2 above r_squared_min); identifiable requires a trusted fit
+    q = fit_quality(res["success"],
+                    {n: (res["estimate"][j], *bounds[n]) for j, n in enumerate(PARAMETERS)
+                     if seen[j]},
+                    len(problem.obs), int(np.sum(seen)), weighted_r_squared(problem, res["chisqr"]),
+                    r_squared_min)
+    res.update(q, converged=bool(res["success"]),
+               reason="" if res["success"] else f"lmfit stopped (max_nfev = {max_nfev})")
     rows = []
     for j, n in enumerate(PARAMETERS):
         est = res["estimate"][j] if seen[j] else np.nan
         se = res["stderr"][j] if seen[j] else np.nan
         rel_se = se / abs(est) if seen[j] and np.isfinite(se) else np.nan
-        ok = bool(seen[j] and np.isfinite(rel_se) and rel_se <= rel_stderr_max)
+        ok = bool(seen[j] and np.isfinite(rel_se) and rel_se <= rel_stderr_max
+                  and q["trusted"])
         rows.append({
             "parameter": n,
             "true_value": float(theta_true[j]),
@@ -336,8 +359,49 @@ def experiments(obs):
             "both": pd.concat([obs["qrf"], obs["qrm"]], ignore_index=True)}
 
 
+def relative_bounds(truth, factors, R_max=R_PDE_MAX):
+    """Fit bounds relative to the true values (D, R, k): [lo x, hi x] of each, R_PDE's upper
+    bound clipped into (0, 1) at ``R_max`` (Eq. 5 needs 0 < R_PDE < 1)."""
+    lo, hi = (float(f) for f in factors)
+    if not 0.0 < lo < 1.0 < hi:
+        raise IdentifiabilityError(
+            f"beyond.identifiability.bound_factors = {list(factors)}: need 0 < lo < 1 < hi")
+    D, R, k = (float(x) for x in truth)
+    return {"D_PDE_max_N_s_m": [lo * D, hi * D], "R_PDE": [lo * R, min(hi * R, R_max)],
+            "k_SE_N_m": [lo * k, hi * k]}
+
+
+def qrm_horizon_s(muscle, masses_kg, k_factor_lo, n_time_scales):
+    """QR_M integration length of the study: ``n_time_scales`` times the slowest mass's time
+    to its peak velocity.  Underdamped (``stiffness.eigenrates_1_s``): half the spring-mass
+    period, pi sqrt(m / k), at the lowest k the fit may try (k x ``k_factor_lo``); overdamped:
+    three slow time constants of the approach (95 % of its limit, which is then v_max)."""
+    from .stiffness import eigenrates_1_s
+
+    m = np.asarray(masses_kg, dtype=float)
+    k_lo = muscle.k_SE_N_m * k_factor_lo
+    _, slow, over = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m, k_lo,
+                                   m)
+    t_peak = np.where(over, 3.0 / slow, np.pi * np.sqrt(m / k_lo))
+    return float(n_time_scales * np.max(t_peak))
+
+
+def _failed_rows(truth, start, reason):
+    nan = float("nan")
+    return [{"parameter": n, "true_value": float(truth[j]), "start_value": float(start[j]),
+             "estimate": nan, "stderr": nan, "rel_stderr": nan, "rel_error": nan,
+             "bias_significant": False, "sensitivity": nan, "identifiable": False,
+             **{f"corr_{m}": nan for m in PARAMETERS}} for j, n in enumerate(PARAMETERS)]
+
+
+def _failed_fit(n_obs, reason):
+    return {"redchi": float("nan"), "n_observations": int(n_obs), "evaluations": 0,
+            "success": False, "at_bound": "", "dof": 0, "trusted": False,
+            "trust_reason": "simulation failed", "converged": False, "reason": reason}
+
+
 def study(par, model_cfg, solver_cfg, t_release_s, t_eval_s, force_min_N, cfg, source,
-          qrf_points=None, qrm_points=None, log=None):
+          qrf_points=None, qrm_points=None, log=None, r_squared_min=0.5):
     """The identifiability table of one data source ("sim": seeded noisy simulated data at
     the muscle's parameters; "hw": the emulated rig's extracted points), one row per
     (experiment, parameter); ``data`` is "<source>_qrf", "<source>_qrm" or "<source>_both".
@@ -347,21 +411,21 @@ def study(par, model_cfg, solver_cfg, t_release_s, t_eval_s, force_min_N, cfg, s
 
     base = muscle_from_row(par, model_cfg["q_AE"])
     geometry, solver = geometry_from(model_cfg), solver_from(solver_cfg)
-    protocol = Protocol(t_release_s=float(t_release_s), t_eval_s=float(t_eval_s),
-                        qrm_t_max_s=float(cfg["qrm_t_max_s"]))
     truth = np.array([base.D_PDE_max_N_s_m, base.R_PDE, base.k_SE_N_m])
+    masses = np.asarray(cfg["qrm_masses_kg"], dtype=float)
+    bounds = relative_bounds(truth, cfg["bound_factors"])
+    protocol = Protocol(t_release_s=float(t_release_s), t_eval_s=float(t_eval_s),
+                        qrm_t_max_s=qrm_horizon_s(base, masses, float(cfg["bound_factors"][0]),
+                                                  float(cfg["qrm_t_max_time_scales"])))
     start = truth * np.asarray(cfg["start_factors"], dtype=float)
-    bounds = {"D_PDE_max_N_s_m": cfg["D_bounds_N_s_m"], "R_PDE": cfg["R_bounds"],
-              "k_SE_N_m": cfg["k_SE_bounds_N_m"]}
     for j, n in enumerate(PARAMETERS):
         lo, hi = bounds[n]
-        for what, x in (("true value", truth[j]), ("start value", start[j])):
-            if not lo < x < hi:
-                key = {"D_PDE_max_N_s_m": "D_bounds_N_s_m", "R_PDE": "R_bounds",
-                       "k_SE_N_m": "k_SE_bounds_N_m"}[n]
-                raise IdentifiabilityError(
-                    f"{base.name}: {what} of {n} = {x:.6g} lies outside "
-                    f"beyond.identifiability.{key} = {list(bounds[n])}")
+        if not lo < start[j] < hi:
+            raise IdentifiabilityError(
+                f"{base.name}: start value of {n} = {start[j]:.6g} lies outside its bounds "
+                f"{[lo, hi]} (beyond.identifiability.start_factors x bound_factors)")
+    if log:
+        log(f"bounds {bounds}; QR_M horizon {protocol.qrm_t_max_s:.4g} s")
     sv, st = float(cfg["noise_velocity_m_s"]), float(cfg["noise_time_s"])
     if source == "sim":
         rng = np.random.Generator(np.random.PCG64(int(cfg["seed"])))
@@ -376,12 +440,18 @@ def study(par, model_cfg, solver_cfg, t_release_s, t_eval_s, force_min_N, cfg, s
     rows = []
     for exp, o in experiments(obs).items():
         problem = Problem(base, geometry, solver, protocol, o)
-        prow, res = identify(problem, truth, start, bounds, int(cfg["max_nfev"]),
-                             float(cfg["rel_stderr_max"]))
+        try:
+            prow, res = identify(problem, truth, start, bounds, int(cfg["max_nfev"]),
+                                 float(cfg["rel_stderr_max"]), r_squared_min=r_squared_min)
+        except SimulationError as e:  # a fit path the solver could not follow: a flagged row
+            prow, res = _failed_rows(truth, start, str(e)), _failed_fit(len(o), str(e))
         for r in prow:
             rows.append({"data": f"{source}_{exp}", **r, "redchi": res["redchi"],
                          "n_observations": res["n_observations"],
-                         "evaluations": res["evaluations"], "success": res["success"]})
+                         "evaluations": res["evaluations"], "success": res["success"],
+                         "at_bound": res["at_bound"], "dof": res["dof"],
+                         "trusted": res["trusted"], "trust_reason": res["trust_reason"],
+                         "converged": res["converged"], "reason": res["reason"]})
         if log:
             est = ", ".join(f"{r['parameter']}={r['estimate']:.4g}+-{r['stderr']:.2g}"
                             for r in prow)

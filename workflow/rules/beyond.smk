@@ -56,6 +56,7 @@ if "beyond" in config:
             ENV
         params:
             identifiability=config["beyond"]["identifiability"],
+            r_squared_min=config["fit"]["r_squared_min"],
             t_release_s=config["t_release_s"],
             t_eval_s=config["qrf"]["t_eval_s"],
             force_min_N=config["qrf"]["force_min_N"],

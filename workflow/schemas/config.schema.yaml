@@ -179,16 +179,19 @@ properties:
       identifiability:
         type: object
         additionalProperties: false
-        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats, qrm_t_max_s,
-                   noise_velocity_m_s, noise_time_s, start_factors, D_bounds_N_s_m, R_bounds,
-                   k_SE_bounds_N_m, max_nfev, rel_stderr_max]
+        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats,
+                   qrm_t_max_time_scales, noise_velocity_m_s, noise_time_s, start_factors,
+                   bound_factors, max_nfev, rel_stderr_max]
         properties:
           seed: {type: integer, minimum: 0}
           qrf_steps: {type: integer, minimum: 1}
           qrf_repeats: {type: integer, minimum: 1}
           qrm_masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
           qrm_repeats: {type: integer, minimum: 1}
-          qrm_t_max_s: {type: number, exclusiveMinimum: 0}
+          qrm_t_max_time_scales:
+            type: number
+            exclusiveMinimum: 0
+            description: QR_M horizon in units of the slowest mass's time to v_max
           noise_velocity_m_s: {type: number, exclusiveMinimum: 0}
           noise_time_s: {type: number, exclusiveMinimum: 0}
           start_factors:
@@ -196,13 +199,12 @@ properties:
             minItems: 3
             maxItems: 3
             items: {type: number, exclusiveMinimum: 0}
-          D_bounds_N_s_m: {$ref: "#/$defs/bounds_positive"}
-          R_bounds:
+          bound_factors:
             type: array
             minItems: 2
             maxItems: 2
-            items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
-          k_SE_bounds_N_m: {$ref: "#/$defs/bounds_positive"}
+            description: fit bounds as factors of the true values [lo < 1 < hi]
+            items: {type: number, exclusiveMinimum: 0}
           max_nfev: {type: integer, minimum: 1}
           rel_stderr_max: {type: number, exclusiveMinimum: 0}
       design: {$ref: "#/$defs/design_study"}

@@ -23,7 +23,8 @@ qrf_pts = read_parquet(snakemake.input.qrf_points)
 qrm_pts = read_parquet(snakemake.input.qrm_points)
 parts = [
     idf.study(par, P.model, P.solver, P.t_release_s, P.t_eval_s, P.force_min_N,
-              P.identifiability, source, qrf_pts, qrm_pts, log=log.info)
+              P.identifiability, source, qrf_pts, qrm_pts, log=log.info,
+              r_squared_min=P.r_squared_min)
     for source in ("sim", "hw")
 ]
 table = pd.concat(parts, ignore_index=True)
