@@ -97,7 +97,7 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     load_fractions: [0.05, 0.2, 0.5, 0.8]  # total load (m g + F_load) / F_max_N; F_load may be < 0
     kappa_family: [0.0, 0.25, 0.5, 0.75, 0.9, 0.95]  # hyperbolas drawn in Fig. 8
     convergence_tolerance: 0.01
-    t_max_s: 60.0
+    t_max_time_scales: 3.0  # horizon: x the slowest condition's decay time ln(2/tol)/rate (linearised; sqrt(m/k), D/k)
   identifiability:        # simulation-in-the-loop fits of D_PDE,max, R_PDE, k_SE
     seed: 20120213        # noise of the simulated data
     qrf_steps: 6          # QR_F forces evenly in [qrf.force_min_N, F_max_N)
@@ -112,9 +112,9 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     max_nfev: 10          # lmfit residual evaluations per fit (a handful: cheap default)
     rel_stderr_max: 0.5   # identifiable: finite stderr below 50 % of the estimate
   design:                 # one factor at a time around the calibrated rig (hw.rig); in `all`
-    t_release_s: 1.0      # paper: 3 s; after 1 s the rig's force is 0.03 % below its plateau (1.2 % at 0.5 x k_SE)
+    t_release_time_scales: 6.2  # release after 6.2 x D_PDE,max / k_SE (rat: 1.0 s; paper: 3 s); the rig's force is then 0.03 % below its plateau (1.2 % at 0.5 x k_SE)
     qrf_record_after_s: 0.55
-    qrm_record_after_s: 0.3
+    qrm_record_time_scales: 1.2  # QR_M recorded 1.2 x pi sqrt(m_max / k_SE,min) + extract.convergence_window_s (rat: 0.30 s)
     qrf_steps: 10         # 10 forces in the default grid (design_full: the paper's 19)
     qrm_masses_kg: [0.1, 0.3, 0.5, 0.7, 0.9]
     repeats: 2            # every setting sees the same noise (common random numbers)
@@ -126,9 +126,9 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
       k_SE_scale: [0.5, 1.0, 2.0]           # x the muscle's k_SE_N_m
       frictionless_control_rate_Hz: [250, 1000, 2000]  # the rate again, motor_coulomb_N = 0
   design_full:            # the larger grid: its own target `design_full` (not in `all`)
-    t_release_s: 3.0
+    t_release_time_scales: 18.6  # rat: 3.0 s
     qrf_record_after_s: 0.6
-    qrm_record_after_s: 0.5
+    qrm_record_time_scales: 2.4  # rat: 0.50 s
     qrf_steps: 19
     qrm_masses_kg: [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95]
     repeats: 3

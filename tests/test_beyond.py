@@ -31,7 +31,7 @@ PROTOCOL = idf.Protocol(t_release_s=3.0, t_eval_s=0.5, qrm_t_max_s=0.08)
 @pytest.fixture(scope="module")
 def manifold():
     return simulate_manifold(MUSCLE, Geometry(), Solver(), [0.01, 0.2, 1.0, 30.0],
-                             [0.05, 0.5, 0.8], 3.0, 0.01, 60.0)
+                             [0.05, 0.5, 0.8], 3.0, 0.01, 3.0)
 
 
 def test_manifold_points_lie_on_their_own_kappa_hyperbola(manifold):
@@ -57,6 +57,17 @@ def test_manifold_spans_isotonic_to_spring_mass(manifold):
     np.testing.assert_allclose(inner["force_at_vmax_N"], inner["total_load_N"], rtol=1e-6)
     np.testing.assert_allclose(p["total_load_N"], p["mass_kg"] * G_M_S2 + p["F_load_N"],
                                rtol=1e-12)
+
+
+def test_unconverged_manifold_point_is_a_flagged_row():
+    """A horizon too short for some conditions flags them (converged False, the reason) and
+    keeps the others; nothing raises."""
+    p = simulate_manifold(MUSCLE, Geometry(), Solver(), [0.01, 30.0], [0.5], 3.0, 0.01, 0.05)
+    assert len(p) == 2 and not p["converged"].all()
+    assert p.loc[~p["converged"], "reason"].str.contains("did not converge within").all()
+    assert (p.loc[p["converged"], "reason"] == "").all()
+    full = simulate_manifold(MUSCLE, Geometry(), Solver(), [0.01, 30.0], [0.5], 3.0, 0.01, 3.0)
+    assert full["converged"].all()
 
 
 def test_zero_extra_load_is_the_papers_qrm():
@@ -248,3 +259,17 @@ def test_pipeline_makes_the_beyond_artefacts(tmp_path):
         png = wd / "results" / m / "figures" / f"{fig}.png"
         assert png.stat().st_size > 10_000
         assert read_provenance(png)["rule"] == "beyond_figures"
+
+
+def test_design_times_follow_the_muscle():
+    """The rat's release and QR_M recording come out as the former fixed values; a stiffer SE
+    releases earlier (its isometric rise is faster)."""
+    cfg = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
+    S = cfg["beyond"]["design"]
+    w = cfg["extract"]["convergence_window_s"]
+    t = design.protocol_times(MUSCLE, S, w)
+    assert t["t_release_s"] == pytest.approx(1.0, abs=0.01)
+    assert t["qrm_record_after_s"] == pytest.approx(0.3, abs=0.01)
+    stiff = Muscle("stiff", F_MAX, R, D, 10 * K)
+    assert design.protocol_times(stiff, S, w)["t_release_s"] == pytest.approx(
+        t["t_release_s"] / 10, rel=1e-12)

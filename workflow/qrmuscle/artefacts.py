@@ -46,9 +46,9 @@ SCHEMA_VERSIONS = {
     "external_fits": 1,
     "external_kappa_points": 1,
     "external_kappa_trajectories": 1,
-    "manifold_points": 1,
+    "manifold_points": 2,  # 2: t_end_s, converged, reason (flagged rows)
     "identifiability": 2,  # 2: at_bound, dof, trusted, trust_reason, converged, reason
-    "design_sensitivity": 1,
+    "design_sensitivity": 2,  # 2: trusted, trust_reason (flagged levels)
     "integrator_benchmark": 1,
     "sweep_qrm_chunk": 2,  # 2: peak_kind column
     "sweep_qrm_points": 2,  # 2: peak_kind column

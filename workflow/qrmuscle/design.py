@@ -165,18 +165,23 @@ def run_rate(level_list, rate_Hz, muscle, geometry, rig, protocol, filt, fit_cfg
         rec = emulate(mus, geometry, rig_k, kind, load, protocol["t_release_s"], after, rng)
         table = pd.DataFrame(recording_table(rec, "F_ext_N" if kind == "qrf" else "mass_kg",
                                              load, rep))
-        if kind == "qrf":
-            pts = extract.recordings_qrf_points(table, protocol["t_eval_s"], filt,
-                                                where=f"design {rate_Hz:g} Hz QR_F")
-        else:
-            pts = extract.recordings_qrm_points(table, filt, filt["convergence_window_s"],
-                                                where=f"design {rate_Hz:g} Hz QR_M")
-        pts["setting_index"] = pts["run_id"].to_numpy() // per
         par = {"F_max_N": muscle.F_max_N, "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m,
                "R_PDE": muscle.R_PDE}
         for i in range(len(settings)):
-            f = fit.fit_table({f"hw_{kind}": pts[pts["setting_index"] == i]}, par, fit_cfg)
-            fits[(i, kind)] = f.iloc[0].to_dict()
+            runs = table[table["run_id"].to_numpy() // per == i]
+            where = f"design {rate_Hz:g} Hz setting {i} QR_{kind[-1].upper()}"
+            try:  # a level whose recordings give no points is a flagged row, not a failed run
+                if kind == "qrf":
+                    pts = extract.recordings_qrf_points(runs, protocol["t_eval_s"], filt, where)
+                else:
+                    pts = extract.recordings_qrm_points(runs, filt,
+                                                        filt["convergence_window_s"], where)
+                f = fit.fit_table({f"hw_{kind}": pts}, par, fit_cfg).iloc[0].to_dict()
+            except extract.ExtractionError as e:
+                f = {c: np.nan for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared", "D_stderr",
+                                         "R_stderr")}
+                f.update(n_points=0, trusted=False, trust_reason=f"no points: {e}")
+            fits[(i, kind)] = f
         if log:
             log(f"{rate_Hz:g} Hz {kind}: {n} runs, {len(settings)} settings")
     rows = []
@@ -198,8 +203,27 @@ def run_rate(level_list, rate_Hz, muscle, geometry, rig, protocol, filt, fit_cfg
                 "encoder_counts_per_rev": lv["encoder_counts_per_rev"],
                 "k_SE_N_m": lv["k_SE_N_m"], "substeps": substeps_for(rate_Hz,
                                                                       protocol["plant_step_s"]),
+                "trusted": bool(f.get("trusted", False)),
+                "trust_reason": str(f.get("trust_reason", "")),
             })
     return pd.DataFrame(rows)
+
+
+def protocol_times(muscle, study, convergence_window_s):
+    """The study's time limits from the muscle's own time scales: the release after
+    ``t_release_time_scales`` x D_PDE,max / k_SE (the isometric rise's time constant near
+    F_max: rate k_SE / D_PDE,max, Eq. 13), the QR_M recording ``qrm_record_time_scales`` x
+    pi sqrt(m / k_SE) of the heaviest mass (its time to v_max, half a spring-mass period at
+    the lowest k_SE level) plus the extraction's convergence window.  QR_F records the
+    protocol's own t_eval_s plus ``qrf_record_after_s`` - t_eval_s (kept as configured)."""
+    k_lo = muscle.k_SE_N_m * min([1.0] + list(study["factors"].get("k_SE_scale", [])))
+    m_max = float(np.max(study["qrm_masses_kg"]))
+    return {
+        "t_release_s": float(study["t_release_time_scales"] * muscle.D_PDE_max_N_s_m
+                             / muscle.k_SE_N_m),
+        "qrm_record_after_s": float(study["qrm_record_time_scales"] * np.pi
+                                    * np.sqrt(m_max / k_lo) + convergence_window_s),
+    }
 
 
 def order_table(table, factors):

@@ -74,13 +74,14 @@ def peak_states(res):
     return states, t_s, kind, n_min
 
 
-def manifold_points(res, muscle):
+def manifold_points(res, muscle, t_max_s=None):
     """Operating points at v_max of a mixed-load QR_M batch (one row per condition).
 
     Columns: mass_kg, F_load_N, total_load_N, t_vmax_s, v_max_m_s, force_at_vmax_N,
     y1_velocity_m_s, kappa_at_vmax (Eq. 3), peak, n_velocity_minima, the relative residual
-    of Eq. 7 on the point's own kappa_v hyperbola (an identity of Eqs. 3, 7, 13) and the SE
-    force at release, force_release_N.
+    of Eq. 7 on the point's own kappa_v hyperbola (an identity of Eqs. 3, 7, 13), the SE
+    force at release, force_release_N, and ``converged`` / ``reason`` (a point that reached
+    ``t_max_s`` or has kappa_v outside [0, 1) is flagged, not fatal).
     """
     states, t_s, kind, n_min = peak_states(res)
     p = res.params
@@ -88,14 +89,19 @@ def manifold_points(res, muscle):
     v1 = model.y1_rate_m_s(F, p)  # Eq. 13
     v2 = states[:, 2]
     kappa = model.kappa_v(v1, v2)  # Eq. 3
+    # flagged, not fatal: a point that did not converge, or whose kappa_v at v_max lies
+    # outside [0, 1) (no hyperbola, Eq. 7), is a row with converged False and its reason
+    reason = np.full(res.mass_kg.size, "", dtype=object)
+    if t_max_s is not None:
+        late = res.t_end_s >= t_max_s
+        reason[late] = f"did not converge within t_max_s = {t_max_s:.6g} s"
     bad = ~np.isfinite(kappa) | (kappa < 0) | (kappa >= 1)
-    if np.any(bad):
-        i = int(np.nonzero(bad)[0][0])
-        raise ManifoldError(
-            f"{muscle.name}: mixed load mass_kg={res.mass_kg[i]:g}, "
-            f"F_load_N={p['F_load_N'][i]:g}: kappa_v at v_max = {kappa[i]!r} outside [0, 1)"
-        )
-    resid = hyperbola_residual(F, v2, muscle.F_max_N, p["D_PDE_max_N_s_m"], p["R_PDE"], kappa)
+    for i in np.nonzero(bad)[0]:
+        reason[i] = "; ".join(r for r in (reason[i], f"kappa_v at v_max = {kappa[i]:.6g} "
+                                          "outside [0, 1)") if r)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        resid = hyperbola_residual(F, v2, muscle.F_max_N, p["D_PDE_max_N_s_m"], p["R_PDE"],
+                                   np.where(bad, np.nan, kappa))
     return pd.DataFrame(
         {
             "mass_kg": res.mass_kg,
@@ -110,23 +116,32 @@ def manifold_points(res, muscle):
             "n_velocity_minima": n_min,
             "hyperbola_residual": resid,
             "force_release_N": model.se_force_exact_N(res.state_release),
+            "t_end_s": res.t_end_s,
+            "converged": reason == "",
+            "reason": reason,
         }
     )
 
 
+def horizon_s(muscle, M, F_load, convergence_tol, n_time_scales):
+    """The grid's integration length from the muscle's own time scales: ``n_time_scales``
+    times the longest decay time ln(2 / tol) / rate_slow of the conditions' linearisations
+    (``stiffness.eigenrates_1_s`` at the total load: sqrt(m / k) and D / k set the rates)."""
+    from .stiffness import eigenrates_1_s
+
+    _, slow, _ = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+                                muscle.k_SE_N_m, M, M * G_M_S2 + F_load)
+    return float(n_time_scales * np.max(np.log(2.0 / convergence_tol) / slow))
+
+
 def simulate_manifold(muscle, geometry, solver, masses_kg, load_fractions, t_release_s,
-                      convergence_tol, t_max_s):
-    """Mixed-load quick releases over the grid, one batched integration; returns points."""
+                      convergence_tol, t_max_time_scales):
+    """Mixed-load quick releases over the grid, one batched integration; returns points
+    (conditions that do not converge within the horizon are flagged rows)."""
     M, F_load = load_grid(masses_kg, load_fractions, muscle.F_max_N)
+    t_max_s = horizon_s(muscle, M, F_load, convergence_tol, t_max_time_scales)
     res = simulate_qrm(
         muscle, geometry, solver, M, t_release_s, t_max_s, [], convergence_tol=convergence_tol,
         t_max_s=t_max_s, dt_pre_s=t_release_s, F_load_N=F_load,
     )
-    not_converged = res.t_end_s >= t_max_s
-    if np.any(not_converged):
-        i = int(np.nonzero(not_converged)[0][0])
-        raise ManifoldError(
-            f"{muscle.name}: mixed load mass_kg={M[i]:g}, F_load_N={F_load[i]:g} did not "
-            f"converge within beyond.manifold.t_max_s = {t_max_s} s (raise it)"
-        )
-    return manifold_points(res, muscle)
+    return manifold_points(res, muscle, t_max_s)

@@ -163,7 +163,8 @@ properties:
       manifold:
         type: object
         additionalProperties: false
-        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance, t_max_s]
+        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance,
+                   t_max_time_scales]
         properties:
           masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
           load_fractions:
@@ -175,7 +176,10 @@ properties:
             type: array
             items: {type: number, minimum: 0, exclusiveMaximum: 1}
           convergence_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
-          t_max_s: {type: number, exclusiveMinimum: 0}
+          t_max_time_scales:
+            type: number
+            exclusiveMinimum: 0
+            description: horizon in units of the slowest condition's linearised decay time
       identifiability:
         type: object
         additionalProperties: false
@@ -253,12 +257,18 @@ $defs:
   design_study:
     type: object
     additionalProperties: false
-    required: [t_release_s, qrf_record_after_s, qrm_record_after_s, qrf_steps, qrm_masses_kg,
-               repeats, plant_step_s, factors]
+    required: [t_release_time_scales, qrf_record_after_s, qrm_record_time_scales, qrf_steps,
+               qrm_masses_kg, repeats, plant_step_s, factors]
     properties:
-      t_release_s: {type: number, exclusiveMinimum: 0}
+      t_release_time_scales:
+        type: number
+        exclusiveMinimum: 0
+        description: release after this many D_PDE,max / k_SE (the isometric rise's time constant)
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
-      qrm_record_after_s: {type: number, exclusiveMinimum: 0}
+      qrm_record_time_scales:
+        type: number
+        exclusiveMinimum: 0
+        description: QR_M recorded this many pi sqrt(m_max / k_SE,min) plus the convergence window
       qrf_steps: {type: integer, minimum: 2}
       qrm_masses_kg: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0}}
       repeats: {type: integer, minimum: 1}

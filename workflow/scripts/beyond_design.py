@@ -25,9 +25,12 @@ S = P.study
 par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, P.model["q_AE"])
 rig = Rig.from_config(rig_values(P.rig))
-protocol = {k: S[k] for k in ("t_release_s", "qrf_record_after_s", "qrm_record_after_s",
-                              "qrf_steps", "qrm_masses_kg", "repeats", "plant_step_s")}
+protocol = {k: S[k] for k in ("qrf_record_after_s", "qrf_steps", "qrm_masses_kg", "repeats",
+                              "plant_step_s")}
 protocol.update(t_eval_s=P.t_eval_s, force_min_N=P.force_min_N)
+protocol.update(design.protocol_times(muscle, S, P.extract["convergence_window_s"]))
+log.info("release after %.4g s, QR_M recorded %.4g s (the muscle's time scales)",
+         protocol["t_release_s"], protocol["qrm_record_after_s"])
 factors = dict(S["factors"])
 lv = design.levels(factors, rig, muscle)
 parts = [design.run_rate(lv, rate, muscle, geometry_from(P.model), rig, protocol, P.extract,

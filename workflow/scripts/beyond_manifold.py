@@ -22,7 +22,10 @@ muscle = muscle_from_row(par, P.model["q_AE"])
 M = P.manifold
 pts = simulate_manifold(muscle, geometry_from(P.model), solver_from(P.solver), M["masses_kg"],
                         M["load_fractions"], P.t_release_s, M["convergence_tolerance"],
-                        M["t_max_s"])
+                        M["t_max_time_scales"])
+flagged = pts[~pts["converged"]]
+for _, r in flagged.iterrows():
+    log.warning("flagged: mass_kg=%g F_load_N=%g: %s", r["mass_kg"], r["F_load_N"], r["reason"])
 log.info("%d conditions; kappa_v at v_max from %.3g to %.3g; max |Eq. 7 residual| %.3g",
          len(pts), pts["kappa_at_vmax"].min(), pts["kappa_at_vmax"].max(),
          abs(pts["hyperbola_residual"]).max())
