@@ -210,7 +210,7 @@ def test_a_stiff_sweep_is_refused_at_parse_time():
                                for k, v in STIFF.items()}
     cfg["sweep"].update(n_conditions=10, chunk_size=5, muscle="stiff")
     with pytest.raises(ConfigError, match=r"sweep: stiff: QR_M mass_kg=.* is stiff: "
-                                          r"k_SE/D_PDE,max = .*solver.stiff_steps"):
+                                          r"k_SE/D_PDE,max = .*solver.max_steps"):
         check_config(cfg)
     cfg["sweep"]["muscle"] = next(iter(base["muscles"]))  # the rat: not stiff
     check_config(cfg)

@@ -117,10 +117,10 @@ def _sweep_stiffness_errors(config, name, fraction):
         over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return []  # reported by the schema and the other checks
-    limit = int(config["solver"].get("stiff_steps", 50_000))
+    limit = int(config["solver"].get("max_steps", 500_000))
     if n > limit and over:
         return ["sweep: " + stiffness_message(name, m["k_SE_N_m"], D, fraction * m["F_max_N"]
-                                              / G_M_S2, n, limit)
+                                              / G_M_S2, n, limit, "solver.max_steps")
                 + " (the sweep's compiled kernel has no implicit fallback; or raise "
                 "sweep.mass_fraction_min)"]
     return []

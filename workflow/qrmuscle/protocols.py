@@ -15,6 +15,7 @@ import numpy as np
 
 from . import model
 from .integrate import STATUS_FAILED, Events, solve_batch
+from .stiffness import predicted_prephase_steps
 from .theory import G_M_S2, hyperbola_velocity_m_s
 
 
@@ -49,9 +50,9 @@ class Solver:
     rtol: float = 1e-7
     atol: float = 1e-7
     max_steps: int = 500_000
-    # QR_M lanes predicted to need more explicit steps than this (stiffness.predicted_steps)
-    # run on the implicit fallback (SciPy Radau) instead
-    stiff_steps: int = 50_000
+    # QR_M lanes (overdamped) and isometric pre-phases predicted to need more explicit steps
+    # than this (stiffness.predicted_steps) run on the implicit fallback (SciPy Radau) instead
+    stiff_steps: int = 5_000
 
 
 # QR_M step bound as a fraction of sqrt(m / k_SE): pi / 4 = 1/8 of the spring-mass period, so
@@ -130,6 +131,9 @@ def isometric_prephase(muscle, geometry, solver, t_hold_s, n, t_eval=None, label
         terminal=(True,),
         on_terminal=_switch_mode,
     )
+    # the held CE relaxes at the rate k_SE / d_PDE ~ k_SE / D_PDE,max near F_max (Eq. 13): a
+    # stiff pre-phase (more explicit steps than solver.stiff_steps) runs on the implicit fallback
+    n_pre = predicted_prephase_steps(muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m, t_hold_s)
     res = solve_batch(
         model.rhs_isometric,
         -t_hold_s,
@@ -141,6 +145,7 @@ def isometric_prephase(muscle, geometry, solver, t_hold_s, n, t_eval=None, label
         events=ev,
         t_eval=t_eval,
         max_steps=solver.max_steps,
+        implicit=np.broadcast_to(n_pre > solver.stiff_steps, (n,)),
     )
     _raise_failures(res, f"{muscle.name}: isometric pre-phase", [label] * n)
     return res, res.params

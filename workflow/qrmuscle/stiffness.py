@@ -47,8 +47,14 @@ def predicted_steps(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, t_max_s,
     ``t_max_s``) at the fast rate's stability limit."""
     fast, slow, _ = eigenrates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, load_N)
     t_run = np.minimum(t_max_s, np.log(2.0 / convergence_tol) / slow)
-    pre = (k_SE_N_m / D_PDE_max_N_s_m) * t_release_s
-    return (pre + fast * t_run) / DOPRI5_STABILITY
+    return (predicted_prephase_steps(k_SE_N_m, D_PDE_max_N_s_m, t_release_s)
+            + fast * t_run / DOPRI5_STABILITY)
+
+
+def predicted_prephase_steps(k_SE_N_m, D_PDE_max_N_s_m, t_hold_s):
+    """Explicit steps of the isometric pre-phase (held CE): F_SE relaxes to F_max at the rate
+    k_SE / d_PDE(F) -> k_SE / D_PDE,max (Eqs. 5, 13), for ``t_hold_s``."""
+    return np.asarray(k_SE_N_m / D_PDE_max_N_s_m * t_hold_s) / DOPRI5_STABILITY
 
 
 def stiffness_message(name, k_SE_N_m, D_PDE_max_N_s_m, mass_kg, n_steps, limit,

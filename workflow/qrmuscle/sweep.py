@@ -11,6 +11,7 @@ same whether it runs alone, on another core or on a cluster node.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -128,14 +129,15 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         mass_kg * G_M_S2, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0
     )
     p = lane_params(muscle, geometry, n, mass_kg=mass_kg, v_ss_m_s=v_ss)
-    # the kernel is explicit only: a stiff lane is refused before it runs for minutes
+    # the kernel is explicit only (~100 x cheaper per step than solve_batch): a lane predicted
+    # to exceed solver.max_steps is refused before it runs for minutes
     stiff, n_pred = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s,
-                                    solver)
+                                    replace(solver, stiff_steps=solver.max_steps))
     if np.any(stiff):
         i = int(np.nonzero(stiff)[0][0])
         raise SimulationError(stiffness_message(muscle.name, muscle.k_SE_N_m,
                                                 muscle.D_PDE_max_N_s_m, mass_kg[i], n_pred[i],
-                                                solver.stiff_steps)
+                                                solver.max_steps, "solver.max_steps")
                               + f" ({int(stiff.sum())} such masses in the sweep)")
     # the compiled QR_M kernel: solve_batch's method, events and convergence stop, per lane
     res = qrm_kernel.qrm_lanes(muscle, y0[0], mass_kg, t_max_s, solver.rtol, solver.atol,

@@ -69,8 +69,9 @@ properties:
         type: integer
         minimum: 1
         description: >-
-          QR_M lanes predicted (qrmuscle.stiffness) to need more explicit steps than this, and
-          overdamped, run on the implicit fallback (SciPy Radau); default 50000
+          QR_M lanes (overdamped) and isometric pre-phases predicted (qrmuscle.stiffness) to
+          need more explicit steps than this run on the implicit fallback (SciPy Radau);
+          default 5000
   model:
     type: object
     additionalProperties: false
