@@ -30,13 +30,13 @@ SCHEMA_VERSIONS = {
     "sim_qrf_points": 1,
     "sim_qrm_trajectories": 1,
     "sim_qrm_events": 1,
-    "sim_qrm_points": 1,
+    "sim_qrm_points": 2,  # 2: peak_kind column (minimum | overdamped)
     "sim_qrm_convergence": 1,
     "sim_kappa_points": 1,
     "hw_qrf_recordings": 2,  # 2: seed column (one block per report seed)
     "hw_qrm_recordings": 2,  # 2: seed column
     "hw_qrf_points": 2,  # 2: seed column
-    "hw_qrm_points": 2,  # 2: seed column
+    "hw_qrm_points": 3,  # 2: peak_kind column (minimum | overdamped); 3: seed column
     "hw_kappa_points": 3,  # 2: hyperbola_residual column; 3: seed column
     "calibration": 1,
     "fits": 1,
@@ -50,12 +50,12 @@ SCHEMA_VERSIONS = {
     "external_fits": 1,
     "external_kappa_points": 1,
     "external_kappa_trajectories": 1,
-    "manifold_points": 1,
-    "identifiability": 1,
-    "design_sensitivity": 1,
+    "manifold_points": 2,  # 2: t_end_s, converged, reason (flagged rows)
+    "identifiability": 2,  # 2: at_bound, dof, trusted, trust_reason, converged, reason
+    "design_sensitivity": 2,  # 2: trusted, trust_reason (flagged levels)
     "integrator_benchmark": 1,
-    "sweep_qrm_chunk": 1,
-    "sweep_qrm_points": 1,
+    "sweep_qrm_chunk": 2,  # 2: peak_kind column
+    "sweep_qrm_points": 2,  # 2: peak_kind column
 }
 PACKAGES = ("numpy", "scipy", "pandas", "pyarrow", "matplotlib", "lmfit", "numba", "snakemake")
 REPO_ROOT = Path(__file__).resolve().parents[2]

@@ -109,7 +109,34 @@ def _sweep_errors(config) -> list[str]:
     lo, hi = sw.get("mass_fraction_min"), sw.get("mass_fraction_max")
     if _num(lo) and _num(hi) and lo > hi:
         errs.append(f"sweep.mass_fraction_min = {lo} must not exceed sweep.mass_fraction_max = {hi}")
+    if on and sw.get("muscle") in muscles and _num(lo) and 0 < lo < 1:
+        errs += _sweep_stiffness_errors(config, sw["muscle"], lo)
     return errs
+
+
+def _sweep_stiffness_errors(config, name, fraction):
+    """The sweep's compiled kernel is explicit only: a stiff lightest mass (the stiffest; see
+    ``stiffness.predicted_steps``) is refused here, not after minutes of integration."""
+    from .stiffness import eigenrates_1_s, predicted_steps, stiffness_message
+    from .theory import derive_pde_parameters
+
+    m = config["muscles"][name]
+    try:
+        R, D = derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], m["kappa_v"])
+        qrm, solver = config["qrm"], config["solver"]
+        mass = fraction * m["F_max_N"] / G_M_S2
+        n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
+                                  qrm["convergence_tolerance"], config["t_release_s"]))
+        over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return []  # reported by the schema and the other checks
+    limit = int(config["solver"].get("max_steps", 500_000))
+    if n > limit and over:
+        return ["sweep: " + stiffness_message(name, m["k_SE_N_m"], D, fraction * m["F_max_N"]
+                                              / G_M_S2, n, limit, "solver.max_steps")
+                + " (the sweep's compiled kernel has no implicit fallback; or raise "
+                "sweep.mass_fraction_min)"]
+    return []
 
 
 def _beyond_errors(config) -> list[str]:
@@ -133,10 +160,16 @@ def _beyond_errors(config) -> list[str]:
                                 f"{mass * G_M_S2:.6g} N >= F_max_N = {F} (bound: mass < "
                                 f"{F / G_M_S2:.6g} kg)")
     ident = b.get("identifiability", {})
-    for key in ("D_bounds_N_s_m", "R_bounds", "k_SE_bounds_N_m"):
-        v = ident.get(key)
-        if isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v) and v[0] >= v[1]:
-            errs.append(f"beyond.identifiability.{key} = {v}: lower bound must be below upper")
+    v, sf = ident.get("bound_factors"), ident.get("start_factors")
+    if isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v):
+        if not v[0] < 1.0 < v[1]:
+            errs.append(f"beyond.identifiability.bound_factors = {v}: need lo < 1 < hi (the "
+                        "true values must lie inside the bounds)")
+        elif isinstance(sf, list) and all(_num(x) for x in sf):
+            for name, f in zip(("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m"), sf):
+                if not v[0] < f < v[1]:
+                    errs.append(f"beyond.identifiability.start_factors: {name} factor {f} "
+                                f"outside bound_factors ({v[0]}, {v[1]})")
     return errs
 
 

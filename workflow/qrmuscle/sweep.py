@@ -11,17 +11,21 @@ same whether it runs alone, on another core or on a cluster node.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 
 from . import model, qrm_kernel
-from .protocols import SimulationError, isometric_prephase, lane_params
+from .extract import PEAK_MINIMUM, PEAK_OVERDAMPED
+from .protocols import (SimulationError, isometric_prephase, lane_params, qrm_max_step_s,
+                        qrm_stiff_lanes)
+from .stiffness import stiffness_message
 from .theory import G_M_S2, hyperbola_velocity_m_s
 
 POINT_COLUMNS = (
     "mass_kg", "t_vmax_s", "v_max_m_s", "force_at_vmax_N", "kappa_at_vmax", "v_end_m_s",
-    "force_end_N", "t_end_s", "end_rel_deviation", "n_velocity_minima",
+    "force_end_N", "t_end_s", "end_rel_deviation", "n_velocity_minima", "peak_kind",
 )
 
 
@@ -125,10 +129,21 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         mass_kg * G_M_S2, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0
     )
     p = lane_params(muscle, geometry, n, mass_kg=mass_kg, v_ss_m_s=v_ss)
+    # the kernel is explicit only (~100 x cheaper per step than solve_batch): a lane predicted
+    # to exceed solver.max_steps is refused before it runs for minutes
+    stiff, n_pred = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s,
+                                    replace(solver, stiff_steps=solver.max_steps))
+    if np.any(stiff):
+        i = int(np.nonzero(stiff)[0][0])
+        raise SimulationError(stiffness_message(muscle.name, muscle.k_SE_N_m,
+                                                muscle.D_PDE_max_N_s_m, mass_kg[i], n_pred[i],
+                                                solver.max_steps, "solver.max_steps")
+                              + f" ({int(stiff.sum())} such masses in the sweep)")
     # the compiled QR_M kernel: solve_batch's method, events and convergence stop, per lane
     res = qrm_kernel.qrm_lanes(muscle, y0[0], mass_kg, t_max_s, solver.rtol, solver.atol,
                                convergence_tol=0.5 * convergence_tol, v_ss_m_s=v_ss,
-                               max_steps=solver.max_steps)
+                               max_steps=solver.max_steps,
+                               max_step_s=qrm_max_step_s(mass_kg, muscle.k_SE_N_m))
     labels = [f"mass_kg={m:.9g}" for m in mass_kg]
     failed = np.nonzero(res["status"] != 1)[0]
     if failed.size:
@@ -136,13 +151,14 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         raise SimulationError(
             f"{muscle.name}: QR_M sweep {labels[i]}: could not meet rtol={solver.rtol:g}, "
             f"atol={solver.atol:g} within {solver.max_steps} steps ({failed.size} such masses)")
-    if np.any(res["n_velocity_minima"] == 0):
-        i = int(np.nonzero(res["n_velocity_minima"] == 0)[0][0])
-        raise SimulationError(f"{muscle.name}: QR_M sweep {labels[i]}: no velocity maximum found")
-    y_best, t_best = res["y_vmax"], res["t_vmax_s"]
+    y_end, t_end = res["y_end"], res["t_end_s"]
+    # v_max: the most negative velocity minimum, or the convergence point of a monotone
+    # (overdamped) approach, exactly as extract.peak_kind decides for simulate_qrm's events
+    minimum = (res["n_velocity_minima"] > 0) & (res["y_vmax"][:, 2] <= y_end[:, 2])
+    y_best = np.where(minimum[:, None], res["y_vmax"], y_end)
+    t_best = np.where(minimum, res["t_vmax_s"], t_end)
     F_v = model.se_force_exact_N(y_best)  # Eq. 16
     v1 = model.y1_rate_m_s(F_v, p)  # Eq. 13
-    y_end, t_end = res["y_end"], res["t_end_s"]
     F_end = model.se_force_exact_N(y_end)
     v_end = y_end[:, 2]
     v_hyp = hyperbola_velocity_m_s(F_end, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0)
@@ -166,6 +182,7 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
         "t_end_s": t_end,
         "end_rel_deviation": dev,
         "n_velocity_minima": res["n_velocity_minima"].astype(np.int64),
+        "peak_kind": np.where(minimum, PEAK_MINIMUM, PEAK_OVERDAMPED).astype(object),
         "converged": res["converged"],
     }
 

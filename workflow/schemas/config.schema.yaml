@@ -71,6 +71,13 @@ properties:
       rtol: {type: number, exclusiveMinimum: 0}
       atol: {type: number, exclusiveMinimum: 0}
       max_steps: {type: integer, minimum: 1}
+      stiff_steps:
+        type: integer
+        minimum: 1
+        description: >-
+          QR_M lanes (overdamped) and isometric pre-phases predicted (qrmuscle.stiffness) to
+          need more explicit steps than this run on the implicit fallback (SciPy Radau);
+          default 5000
   model:
     type: object
     additionalProperties: false
@@ -182,7 +189,8 @@ properties:
       manifold:
         type: object
         additionalProperties: false
-        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance, t_max_s]
+        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance,
+                   t_max_time_scales]
         properties:
           masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
           load_fractions:
@@ -194,20 +202,26 @@ properties:
             type: array
             items: {type: number, minimum: 0, exclusiveMaximum: 1}
           convergence_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
-          t_max_s: {type: number, exclusiveMinimum: 0}
+          t_max_time_scales:
+            type: number
+            exclusiveMinimum: 0
+            description: horizon in units of the slowest condition's linearised decay time
       identifiability:
         type: object
         additionalProperties: false
-        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats, qrm_t_max_s,
-                   noise_velocity_m_s, noise_time_s, start_factors, D_bounds_N_s_m, R_bounds,
-                   k_SE_bounds_N_m, max_nfev, rel_stderr_max]
+        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats,
+                   qrm_t_max_time_scales, noise_velocity_m_s, noise_time_s, start_factors,
+                   bound_factors, max_nfev, rel_stderr_max]
         properties:
           seed: {type: integer, minimum: 0}
           qrf_steps: {type: integer, minimum: 1}
           qrf_repeats: {type: integer, minimum: 1}
           qrm_masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
           qrm_repeats: {type: integer, minimum: 1}
-          qrm_t_max_s: {type: number, exclusiveMinimum: 0}
+          qrm_t_max_time_scales:
+            type: number
+            exclusiveMinimum: 0
+            description: QR_M horizon in units of the slowest mass's time to v_max
           noise_velocity_m_s: {type: number, exclusiveMinimum: 0}
           noise_time_s: {type: number, exclusiveMinimum: 0}
           start_factors:
@@ -215,13 +229,12 @@ properties:
             minItems: 3
             maxItems: 3
             items: {type: number, exclusiveMinimum: 0}
-          D_bounds_N_s_m: {$ref: "#/$defs/bounds_positive"}
-          R_bounds:
+          bound_factors:
             type: array
             minItems: 2
             maxItems: 2
-            items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
-          k_SE_bounds_N_m: {$ref: "#/$defs/bounds_positive"}
+            description: fit bounds as factors of the true values [lo < 1 < hi]
+            items: {type: number, exclusiveMinimum: 0}
           max_nfev: {type: integer, minimum: 1}
           rel_stderr_max: {type: number, exclusiveMinimum: 0}
       design: {$ref: "#/$defs/design_study"}
@@ -270,12 +283,18 @@ $defs:
   design_study:
     type: object
     additionalProperties: false
-    required: [t_release_s, qrf_record_after_s, qrm_record_after_s, qrf_steps, qrm_masses_kg,
-               repeats, plant_step_s, factors]
+    required: [t_release_time_scales, qrf_record_after_s, qrm_record_time_scales, qrf_steps,
+               qrm_masses_kg, repeats, plant_step_s, factors]
     properties:
-      t_release_s: {type: number, exclusiveMinimum: 0}
+      t_release_time_scales:
+        type: number
+        exclusiveMinimum: 0
+        description: release after this many D_PDE,max / k_SE (the isometric rise's time constant)
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
-      qrm_record_after_s: {type: number, exclusiveMinimum: 0}
+      qrm_record_time_scales:
+        type: number
+        exclusiveMinimum: 0
+        description: QR_M recorded this many pi sqrt(m_max / k_SE,min) plus the convergence window
       qrf_steps: {type: integer, minimum: 2}
       qrm_masses_kg: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0}}
       repeats: {type: integer, minimum: 1}

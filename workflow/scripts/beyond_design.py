@@ -19,9 +19,12 @@ study = params.study
 par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, params.model["q_AE"])
 rig = Rig.from_config(rig_values(params.rig))
-protocol = {k: study[k] for k in ("t_release_s", "qrf_record_after_s", "qrm_record_after_s",
-                              "qrf_steps", "qrm_masses_kg", "repeats", "plant_step_s")}
+protocol = {k: study[k] for k in ("qrf_record_after_s", "qrf_steps", "qrm_masses_kg", "repeats",
+                                  "plant_step_s")}
 protocol.update(t_eval_s=params.t_eval_s, force_min_N=params.force_min_N)
+protocol.update(design.protocol_times(muscle, study, params.extract["convergence_window_s"]))
+log.info("release after %.4g s, QR_M recorded %.4g s (the muscle's time scales)",
+         protocol["t_release_s"], protocol["qrm_record_after_s"])
 factors = dict(study["factors"])
 lv = design.levels(factors, rig, muscle)
 parts = [design.run_rate(lv, rate, muscle, geometry_from(params.model), rig, protocol,

@@ -15,7 +15,8 @@ qrf_pts = read_parquet(snakemake.input.qrf_points)
 qrm_pts = read_parquet(snakemake.input.qrm_points)
 parts = [
     idf.study(par, params.model, params.solver, params.t_release_s, params.t_eval_s,
-              params.force_min_N, params.identifiability, source, qrf_pts, qrm_pts, log=log.info)
+              params.force_min_N, params.identifiability, source, qrf_pts, qrm_pts, log=log.info,
+              r_squared_min=params.r_squared_min)
     for source in ("sim", "hw")
 ]
 table = pd.concat(parts, ignore_index=True)
