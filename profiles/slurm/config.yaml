@@ -13,6 +13,8 @@ jobs: 100                 # jobs queued or running at once
 latency-wait: 60          # seconds to wait for outputs to appear on the shared file system
 retries: 1                # resubmit a failed job once (node trouble), then stop
 rerun-incomplete: true
+slurm-status-command: squeue
+slurm-init-seconds-before-status-checks: 2
 default-resources:
   # slurm_account: "abc"
   # slurm_partition: "short"
