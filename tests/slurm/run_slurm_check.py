@@ -283,9 +283,7 @@ class Cluster:
             "slurmctld to answer `scontrol ping`",
             self.logs / "slurmctld.log",
         )
-        self._start(
-            "slurmd", [shutil.which("slurmd"), "-D", "-f", str(self.conf), "-N", self.node]
-        )
+        self._start("slurmd", [shutil.which("slurmd"), "-D", "-f", str(self.conf), "-N", self.node])
         self._wait_for(
             self._node_idle,
             NODE_IDLE_TIMEOUT_S,
