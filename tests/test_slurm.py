@@ -8,6 +8,7 @@ apt-get, no network to Debian's packages), and checks that no daemon or job step
 left running whatever the outcome.
 """
 
+import importlib.util
 import re
 import signal
 import subprocess
@@ -24,18 +25,12 @@ SKIP = 77
 TIMEOUT_S = 2400  # backstop only: the script bounds each of its own steps
 
 
-def _marked_processes(marker: str) -> list[int]:
-    """PIDs whose environment carries the run's marker (the script gives it to every daemon)."""
-    needle = f"QRM_SLURM_CHECK={marker}".encode()
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if needle in (entry / "environ").read_bytes().split(b"\0"):
-                    found.append(int(entry.name))
-            except OSError:
-                pass
-    return found
+def _check_module():
+    """The script as a module, for its `marked_processes` (the same scan it uses itself)."""
+    spec = importlib.util.spec_from_file_location("run_slurm_check", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_default_target_through_slurm_is_byte_identical_to_local():
@@ -58,7 +53,7 @@ def test_default_target_through_slurm_is_byte_identical_to_local():
         pytest.fail(f"the SLURM check took more than {TIMEOUT_S} s; stopped it")
     print(out)  # shown by -rA / on failure: wall times, what was compared
 
-    left = _marked_processes(marker)
+    left = _check_module().marked_processes(marker)
     assert not left, f"processes of the SLURM check still running: {left}"
 
     if proc.returncode == SKIP:
