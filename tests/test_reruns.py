@@ -29,7 +29,8 @@ GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org",
 FIGURE_EDIT = {"fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectories",
                "fig7_kappa", "beyond_figures", "manifest", "all"}
 # A theory edit: derive_parameters and everything that follows it.
-THEORY_EDIT = {"derive_parameters", "simulate_qrf", "simulate_qrm", "extract_qrf", "extract_qrm",
+THEORY_EDIT = {"derive_parameters", "simulate_qrf", "simulate_qrm", "qrm_convergence", "extract_qrf",
+               "extract_qrm",
                "emulate_qrf", "emulate_qrm", "extract_hw_qrf", "extract_hw_qrm", "fit_hyperbolas",
                "reproduction", "report_tables", "beyond_manifold", "beyond_identifiability",
                "beyond_design"} | FIGURE_EDIT

@@ -32,6 +32,7 @@ dependencies:
       - GitPython==3.2.1
       - greenlet==3.5.6
       - humanfriendly==10.1
+      - hypothesis==6.170.15
       - idna==3.22
       - immutables==0.21
       - iniconfig==2.3.1
@@ -72,6 +73,7 @@ dependencies:
       - shfmt-py==4.2.0
       - smart_open==7.7.1
       - smmap==5.0.3
+      - sortedcontainers==2.4.0
       - snakefmt==2.1.0
       - snakemake==9.27.1
       - snakemake-executor-plugin-slurm==2.8.0
