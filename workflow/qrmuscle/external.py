@@ -37,7 +37,7 @@ COLUMNS = {  # contract column names per kind: (required, optional)
     "recordings": (("time_s", "y2_m", "force_N"), ("y1_m",)),
 }
 REQUIRED_KEYS = ("description", "source", "kind", "F_max_N", "columns", "runs")
-OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s")
+OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s", "structure_free_F_max")
 LOADS = ("mass_kg", "F_ext_N")  # QR_M runs carry mass_kg, QR_F runs F_ext_N
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 MIN_RUNS = 3  # the F_AE,max-free fit has three parameters
@@ -89,6 +89,7 @@ class Dataset:
     runs: tuple
     k_SE_N_m: float | None = None
     t_eval_s: float | None = None
+    structure_free_F_max: bool = False  # structure fit: F_AE,max free (structure.py)
 
     @property
     def load_name(self) -> str:
@@ -162,6 +163,10 @@ def _check_meta(name, meta) -> dict:
         _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
               key="'velocity_sign'")
     F_max = _positive(name, meta, "F_max_N")
+    free_F = meta.get("structure_free_F_max", False)
+    if not isinstance(free_F, bool):
+        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
+              key="'structure_free_F_max'")
     k_SE = _positive(name, meta, "k_SE_N_m", required=False)
     t_eval = _positive(name, meta, "t_eval_s", required=False)
     delim = meta.get("delimiter", ",")
@@ -223,7 +228,7 @@ def _check_meta(name, meta) -> dict:
         _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
-            "t_eval_s": t_eval, "delimiter": delim, "columns": dict(cols), "runs": out_runs,
+            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim, "columns": dict(cols), "runs": out_runs,
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 
 

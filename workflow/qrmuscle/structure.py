@@ -1,0 +1,741 @@
+"""Interpret an experiment: the AE-PDE-SE structure of an external dataset (issue 13).
+
+The model's parameters theta = (D_PDE,max, R_PDE, k_SE, F_AE,max) are fitted (lmfit, trust
+region least squares) to what the dataset really has, by running the model itself inside the
+fit (simulation in the loop, Eqs. 13, 15 from the release state F_SE = F_AE,max, v_CE = 0):
+
+* QR_M ``recordings`` (time, y2, force): the whole recording after release, CE displacement
+  y2(t) - y2(0) and F_CE(t) (the velocity is the derivative of the displacement; the
+  displacement is what the encoder measures, its errors are independent sample to sample, a
+  differentiated velocity's are not, so chi^2 and the intervals stay honest);
+* QR_M ``fv_trajectories`` with time: v_CE(t) and F_CE(t);
+* QR_M ``fv_trajectories`` without time: the data's velocity against the model's velocity at
+  the data's force along the branch of the trajectory where the force falls monotonically
+  (v as a function of F), with an effective variance sigma_v^2 + (dv/dF)^2 sigma_F^2;
+* QR_F points (any kind; ``external.analyse``'s points): velocity at its force, Eq. 13 with
+  F_SE = F_ext (Eq. 14; k_SE does not enter, its sensitivity is exactly zero).
+
+Every evaluation is one batched integration: the parameter sets of the residual and of its
+forward-difference Jacobian (and of every profile-likelihood refit) are lanes of one
+``integrate.solve_batch`` call, each lane integrated exactly as if it were alone.
+
+Noise (the residuals' weights) is estimated from the data alone, per run and channel, before
+the fit: the RMS of the residual of a local polynomial (Savitzky-Golay, order 4, 11 samples,
+exact for quintics so the smooth signal does not leak in) corrected by its projection
+factor, sigma = rms(x - SG x) / sqrt(1 - h0); floored at q/sqrt(12) for a quantised channel
+(q: its step) and at 1e-5 of the channel's range (noise-free synthetic data).
+
+Confidence intervals: 95 % profile likelihood.  For each quantity q (the four parameters
+and the implied isotonic Hill constants A, B of Eqs. 9-10 with kappa_v = 0) the other free
+parameters are refitted at fixed q (a batched Levenberg-Marquardt, all profiles as lanes) and
+the interval is where (chi^2(q) - chi^2_min) / chi^2_nu <= 1.96^2 (chi^2 scaled by the
+reduced chi^2, as lmfit's standard errors are), found by a secant on the signed root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from . import model
+from .integrate import STATUS_FAILED, Events, solve_batch
+from .protocols import _se_switch_g, _switch_mode
+from .theory import G_M_S2, hill_A_N, hill_B_m_s
+
+PARAMETERS = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "F_max_N")
+QUANTITIES = PARAMETERS + ("hill_A_N", "hill_B_m_s")
+COLUMNS = ("parameter", "estimate", "stderr", "ci_low", "ci_high", "determined", "trusted")
+REDCHI_MAX = 2.0  # quality criterion: residual variance at most twice the data's own noise
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile; profile threshold Z95^2 = 3.84
+MIN_SAMPLES = 20  # per run after release: the noise estimate needs 11, the fit more
+SG_WINDOW, SG_ORDER = 11, 4
+REL_STEP = 1e-3  # forward-difference step in ln(theta)
+SOLVER_TOL = 1e-8  # rtol = atol: integration error (< 1e-7 m, N) far below sensor noise
+L_SE0_M = 0.05  # SE rest length: only an origin, cancels in every observable
+CI_MAX_SE = 20.0  # an interval edge beyond 20 Wald standard errors counts as unbounded
+
+
+class StructureError(ValueError):
+    """A dataset the structure fit cannot use; the message names dataset and file."""
+
+
+# --- noise -------------------------------------------------------------------------------
+
+
+def noise_sd(x) -> float:
+    """Noise standard deviation of a uniformly sampled smooth signal plus white noise.
+
+    RMS of x minus its Savitzky-Golay smooth (order 4, 11 samples) over the interior
+    samples (residuals beyond 5 robust SD, i.e. kinks, left out), divided by sqrt(1 - h0) (h0: the filter's centre weight; the residual of a
+    projection has variance sigma^2 (1 - h0)).  Floors: q/sqrt(12) where the channel is
+    quantised with step q (every change a multiple of its smallest change), and 1e-5 of the
+    channel's range.
+    """
+    from scipy.signal import savgol_coeffs
+
+    x = np.asarray(x, dtype=float)
+    c = savgol_coeffs(SG_WINDOW, SG_ORDER)
+    h = SG_WINDOW // 2
+    s = np.convolve(x, c[::-1], mode="valid")
+    e = x[h:-h] - s
+    mad = 1.4826 * float(np.median(np.abs(e - np.median(e))))
+    if mad > 0:  # kinks (SE going slack, the release) are not noise: clip beyond 5 MAD-SD
+        e = e[np.abs(e) <= 5.0 * mad]
+    sd = float(np.sqrt(np.mean(e**2) / (1.0 - c[h])))
+    d = np.abs(np.diff(x))
+    d = d[d > 0]
+    floor = 1e-5 * float(np.ptp(x)) if x.size else 0.0
+    if d.size:
+        q = float(d.min())
+        ratio = d / q
+        if np.all(np.abs(ratio - np.round(ratio)) < 1e-3 * np.maximum(1.0, ratio)):
+            floor = max(floor, q / np.sqrt(12.0))
+    return max(sd, floor, np.finfo(float).tiny)
+
+
+# --- data -----------------------------------------------------------------------------------
+
+
+@dataclass
+class RunObs:
+    """One run's observations after release (arrays of equal length)."""
+
+    file: str
+    load: float  # mass_kg (QR_M) or F_ext_N (QR_F)
+    t: np.ndarray | None  # s after release (None: time-less trajectory)
+    channels: dict  # name -> (values, sigma); names: dy2_m, force_N, velocity_m_s
+
+
+def _after_release(df):
+    return df[df["time_s"] >= 0.0].reset_index(drop=True)
+
+
+def check_dataset(ds) -> None:
+    """Parse-time check that a dataset carries enough data for the structure fit.
+
+    Raises ``external.ExternalDataError`` naming dataset and file."""
+    from .external import ExternalDataError
+
+    if ds.protocol == "qrf":
+        return  # QR_F: one point per run; the run count is checked by external.py
+    for r in ds.runs:
+        n = int(np.sum(r.data["time_s"] >= 0)) if "time_s" in r.data else len(r.data)
+        if n < MIN_SAMPLES:
+            where = "after the release (time_s >= 0)" if "time_s" in r.data else ""
+            raise ExternalDataError(
+                f"dataset '{ds.name}', file '{r.file}': {n} samples {where}; the structure fit "
+                f"(results/external/{ds.name}/structure.parquet) needs at least {MIN_SAMPLES} "
+                "per run".replace("  ", " "), ds.name, r.file)
+
+
+def observations(ds, points=None) -> list:
+    """The runs' observations with their noise (QR_F: from ``points``, the dataset's
+    extracted points table)."""
+    out = []
+    if ds.protocol == "qrf":
+        F = points["force_N"].to_numpy(float)
+        v = points["velocity_m_s"].to_numpy(float)
+        sd = _repeat_sd(points["F_ext_N"].to_numpy(float), v)
+        for i in range(len(points)):
+            out.append(RunObs(str(points["file"].iloc[i]), float(points["F_ext_N"].iloc[i]),
+                              None, {"force_N": (F[i:i + 1], np.nan),
+                                     "velocity_m_s": (v[i:i + 1], sd)}))
+        return out
+    for r in ds.runs:
+        d = r.data
+        if "time_s" not in d:
+            out.append(RunObs(r.file, r.load, None, {
+                "velocity_m_s": (d["velocity_m_s"].to_numpy(float),
+                                 noise_sd(d["velocity_m_s"])),
+                "force_N": (d["force_N"].to_numpy(float), noise_sd(d["force_N"]))}))
+            continue
+        post = _after_release(d)
+        if ds.kind == "recordings":
+            pre = d[d["time_s"] < 0.0]["y2_m"].to_numpy(float)[-50:]
+            y2_0 = float(np.mean(pre)) if pre.size >= 5 else float(post["y2_m"].iloc[0])
+            y2 = post["y2_m"].to_numpy(float)
+            ch = {"dy2_m": (y2 - y2_0, noise_sd(y2)),
+                  "force_N": (post["force_N"].to_numpy(float), noise_sd(post["force_N"]))}
+        else:
+            ch = {"velocity_m_s": (post["velocity_m_s"].to_numpy(float),
+                                   noise_sd(post["velocity_m_s"])),
+                  "force_N": (post["force_N"].to_numpy(float), noise_sd(post["force_N"]))}
+        out.append(RunObs(r.file, r.load, post["time_s"].to_numpy(float), ch))
+    return out
+
+
+def _repeat_sd(loads, v):
+    """Pooled within-load standard deviation of QR_F velocities (NaN without repeats)."""
+    ss, dof = 0.0, 0
+    for x in np.unique(loads):
+        g = v[loads == x]
+        if g.size > 1:
+            ss += float(np.sum((g - g.mean()) ** 2))
+            dof += g.size - 1
+    return float(np.sqrt(ss / dof)) if dof else np.nan
+
+
+# --- the model in the loop ----------------------------------------------------------------
+
+
+def _lane_params(thetas, loads):
+    """Per-lane parameters: set-major, each parameter set once per run."""
+    th = np.atleast_2d(thetas)
+    n = loads.size
+    p = {"D_PDE_max_N_s_m": np.repeat(th[:, 0], n), "R_PDE": np.repeat(th[:, 1], n),
+         "k_SE_N_m": np.repeat(th[:, 2], n), "F_max_N": np.repeat(th[:, 3], n),
+         "mass_kg": np.tile(loads, th.shape[0])}
+    m = p["mass_kg"].size
+    p.update(l_SE0_m=np.full(m, L_SE0_M), q_AE=np.ones(m), taut=np.ones(m))
+    return p
+
+
+def qrm_after_release(thetas, masses_kg, t_eval, tol=SOLVER_TOL):
+    """QR_M from the release state (SE force F_AE,max, CE at rest), Eqs. 13, 15, for S
+    parameter sets (rows D, R, k, F) and the masses: states (S, n_masses, n_t, 3) at t_eval
+    (integration state [y1, u, v2], u = F_SE while taut; the SE's slack kink is a located
+    event, as in protocols).  One batched integration."""
+    th = np.atleast_2d(np.asarray(thetas, dtype=float))
+    masses_kg = np.asarray(masses_kg, dtype=float)
+    p = _lane_params(th, masses_kg)
+    n = p["mass_kg"].size
+    y0 = np.column_stack([np.zeros(n), p["F_max_N"], np.zeros(n)])
+    ev = Events(fun=lambda t, y, p: _se_switch_g(y, p)[:, None], direction=(-1,),
+                terminal=(True,), on_terminal=_switch_mode)
+    res = solve_batch(model.rhs_qrm, 0.0, y0, float(t_eval[-1]), p, tol, tol, events=ev,
+                      t_eval=t_eval, max_steps=200_000)
+    if np.any(res.status == STATUS_FAILED):
+        bad = int(np.nonzero(res.status == STATUS_FAILED)[0][0])
+        raise StructureError(f"integration failed: {res.message[bad]}")
+    return res.y_eval.reshape(th.shape[0], masses_kg.size, len(t_eval), 3)
+
+
+class Problem:
+    """Weighted residuals (model - data) / sigma of one dataset for batches of theta."""
+
+    def __init__(self, runs, mode, t_plane_s=None):
+        self.runs, self.mode = runs, mode  # mode: "time", "plane" or "qrf"
+        self.loads = np.array([r.load for r in runs])
+        self.n_evaluations = 0
+        if mode == "time":
+            self.t_eval = np.unique(np.concatenate([r.t for r in runs]))
+            self._idx = [np.searchsorted(self.t_eval, r.t) for r in runs]
+        elif mode == "plane":
+            self.t_eval = np.linspace(0.0, t_plane_s, 4001)
+            self._branch = [_falling_branch(r.channels["force_N"][0],
+                                            r.channels["force_N"][1]) for r in runs]
+        parts = []
+        for i, r in enumerate(runs):
+            for name, (x, sd) in r.channels.items():
+                if mode == "plane" and name == "force_N":
+                    continue
+                if mode == "qrf" and name == "force_N":
+                    continue
+                x = x[self._branch[i]] if mode == "plane" else x
+                parts.append(np.full(x.size, sd))
+        self.sigma = np.concatenate(parts)
+        self.n_obs = self.sigma.size
+
+    def data_vector(self):
+        parts = []
+        for i, r in enumerate(self.runs):
+            for name, (x, _) in r.channels.items():
+                if self.mode in ("plane", "qrf") and name == "force_N":
+                    continue
+                parts.append(x[self._branch[i]] if self.mode == "plane" else x)
+        return np.concatenate(parts)
+
+    def predict(self, thetas):
+        """Model observables (S, n_obs) and effective sigma (S, n_obs) for S sets."""
+        th = np.atleast_2d(np.asarray(thetas, dtype=float))
+        S = th.shape[0]
+        self.n_evaluations += 1
+        sig = np.broadcast_to(self.sigma, (S, self.n_obs)).copy()
+        if self.mode == "qrf":
+            F = np.concatenate([r.channels["force_N"][0] for r in self.runs])
+            p = {"q_AE": 1.0, "F_max_N": th[:, 3:4], "D_PDE_max_N_s_m": th[:, 0:1],
+                 "R_PDE": th[:, 1:2]}
+            return model.y1_rate_m_s(F[None, :], p), sig  # Eq. 13 with F_SE = F_ext (Eq. 14)
+        Y = qrm_after_release(th, self.loads, self.t_eval)
+        k = th[:, 2][:, None]
+        out = []
+        col = 0
+        for i, r in enumerate(self.runs):
+            y = Y[:, i]
+            F = model.se_force_exact_N(y)
+            if self.mode == "time":
+                j = self._idx[i]
+                for name in r.channels:
+                    if name == "dy2_m":  # y2 = y1 + l_SE0 + u / k_SE (model.lengths_m)
+                        out.append(y[:, j, 0] - y[:, :1, 0] + (y[:, j, 1] - y[:, :1, 1]) / k)
+                    elif name == "force_N":
+                        out.append(F[:, j])
+                    else:
+                        out.append(y[:, j, 2])
+                continue
+            b = self._branch[i]
+            Fd = r.channels["force_N"][0][b]
+            sF, sv = r.channels["force_N"][1], r.channels["velocity_m_s"][1]
+            vm = np.empty((S, b.size))
+            for s in range(S):
+                Fm, v = F[s], y[s, :, 2]
+                stop = _model_branch_end(Fm)
+                Fb, vb = Fm[:stop][::-1], v[:stop][::-1]  # increasing force for interp
+                vm[s] = np.interp(Fd, Fb, vb)
+                slope = np.interp(Fd, Fb, np.gradient(vb, Fb)) if Fb.size > 2 else 0.0
+                sig[s, col:col + b.size] = np.sqrt(sv**2 + (slope * sF) ** 2)
+            out.append(vm)
+            col += b.size
+        return np.concatenate(out, axis=1), sig
+
+    def residuals(self, thetas):
+        pred, sig = self.predict(thetas)
+        return (pred - self.data_vector()) / sig
+
+
+def _falling_branch(F, sd):
+    """Indices of a time-less trajectory's monotone-falling-force branch: from the first
+    sample to the lowest force before the force first rises 3 noise SD above its running
+    minimum."""
+    run_min = np.minimum.accumulate(F)
+    up = np.nonzero(F > run_min + 3.0 * sd)[0]
+    end = int(up[0]) if up.size else F.size
+    stop = int(np.argmin(F[:end])) + 1
+    return np.arange(stop)
+
+
+def _model_branch_end(F):
+    """Samples of the model's trajectory up to its first force minimum (or all)."""
+    up = np.nonzero(np.diff(F) > 0)[0]
+    return int(up[0]) + 1 if up.size else F.size
+
+
+# --- fitting ------------------------------------------------------------------------------
+
+
+def start_values(ds, runs, points, free_F):
+    """Start theta: D, R from the linear Eq. 7 solution on the extracted points (the naive
+    hyperbola), k_SE from dataset.yaml or the spring-mass relation v_max = -(F - m g) /
+    sqrt(k m) (Eq. A11, median over runs), F_AE,max from dataset.yaml."""
+    from .fit import force_velocity, hyperbola_start
+
+    F_pts, v_pts = force_velocity(points)
+    D0, R0 = hyperbola_start(F_pts, v_pts, ds.F_max_N, (1e-9, 1e12), (0.01, 0.9))
+    if ds.k_SE_N_m is not None:
+        k0 = ds.k_SE_N_m
+    elif ds.protocol == "qrm":
+        m = points["mass_kg"].to_numpy(float)
+        k0 = float(np.median(((ds.F_max_N - m * G_M_S2) / points["v_max_m_s"]) ** 2 / m))
+    else:
+        k0 = 1000.0
+    return np.array([D0, R0, k0, ds.F_max_N])
+
+
+def bounds_of(theta0, F_data):
+    return {"D_PDE_max_N_s_m": (theta0[0] / 100.0, theta0[0] * 100.0), "R_PDE": (1e-3, 0.999),
+            "k_SE_N_m": (theta0[2] / 100.0, theta0[2] * 100.0),
+            "F_max_N": (0.5 * F_data, 2.0 * F_data)}
+
+
+def _grid_start(problem, theta0, vary, bounds):
+    """Best of a small batched grid around the start (D x 1/2..4, R x 1/2..2, k x 1/2..2)."""
+    fac_D = (0.5, 1.0, 2.0, 4.0) if vary[0] else (1.0,)
+    fac_R = (0.5, 1.0, 2.0) if vary[1] else (1.0,)
+    fac_k = (0.5, 1.0, 2.0) if vary[2] else (1.0,)
+    sets = []
+    for a in fac_D:
+        for b in fac_R:
+            for c in fac_k:
+                th = theta0 * np.array([a, b, c, 1.0])
+                th[1] = min(th[1], 0.95)
+                sets.append(np.clip(th, [bounds[n][0] for n in PARAMETERS],
+                                    [bounds[n][1] for n in PARAMETERS]))
+    sets = np.array(sets)
+    r = problem.residuals(sets)
+    return sets[int(np.argmin(np.sum(r**2, axis=1)))]
+
+
+def _jac_log(problem, theta, idx):
+    """Residuals at theta and d r / d ln(theta_j) for j in idx, one batched call."""
+    sets = [theta] + [theta * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0) for j in idx]
+    r = problem.residuals(np.array(sets))
+    return r[0], (r[1:] - r[0]).T / REL_STEP
+
+
+def sensitivities(problem, theta):
+    """Column norms of d r / d ln(theta) (noise SD per 100 % change) and which are non-zero."""
+    _, J = _jac_log(problem, theta, range(4))
+    norms = np.linalg.norm(J, axis=0)
+    return norms, norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
+
+
+def fit(problem, theta0, vary, bounds, max_nfev=40):
+    """lmfit least_squares of the varied parameters with the batched Jacobian."""
+    import lmfit
+
+    names = [n for n, v in zip(PARAMETERS, vary) if v]
+    idx = [PARAMETERS.index(n) for n in names]
+    params = lmfit.Parameters()
+    for j, n in enumerate(PARAMETERS):
+        lo, hi = bounds[n]
+        params.add(n, value=float(np.clip(theta0[j], lo * 1.0001, hi / 1.0001)), min=lo, max=hi,
+                   vary=bool(vary[j]))
+
+    def theta_of(p):
+        return np.array([p[n].value for n in PARAMETERS])
+
+    cache = {}
+
+    def evaluate(p):  # residual and Jacobian lanes in one batched call, kept for jac()
+        th = theta_of(p)
+        key = th.tobytes()
+        if key not in cache:
+            cache.clear()
+            r, J = _jac_log(problem, th, idx)
+            cache[key] = (r, J / th[idx])
+        return cache[key]
+
+    def resid(p):
+        return evaluate(p)[0]
+
+    def jac(p):
+        return evaluate(p)[1]
+
+    out = lmfit.minimize(resid, params, method="least_squares", jac=jac, max_nfev=max_nfev)
+    est = theta_of(out.params)
+    r, J = evaluate(out.params)
+    return {"estimate": est, "idx": idx, "r": r, "J_log": J * est[idx], "chisqr": float(r @ r),
+            "success": bool(out.success), "nfev": int(out.nfev)}
+
+
+# --- profile likelihood ---------------------------------------------------------------------
+
+
+def _theta_from(q, value, free_idx, x, theta_hat):
+    """theta (K, 4) of profile problems: quantity q fixed at ``value`` (K,), the free base
+    parameters ``free_idx`` at x (K, n_f); A and B are held through R = A/(A + F)
+    (Eq. 11) and D = F/(B (1 - R)) (Eq. 12, kappa_v = 0)."""
+    th = np.tile(theta_hat, (len(value), 1))
+    th[:, free_idx] = x
+    if q < 4:
+        th[:, q] = value
+    elif q == 4:  # hill_A_N
+        th[:, 1] = value / (value + th[:, 3])
+    else:  # hill_B_m_s
+        th[:, 0] = th[:, 3] / (value * (1.0 - th[:, 1]))
+    return th
+
+
+def _substituted(q):
+    return {4: 1, 5: 0}.get(q, q)  # the base parameter a profile of q replaces
+
+
+def quantity_values(theta):
+    th = np.atleast_2d(theta)
+    A = hill_A_N(th[:, 3], th[:, 1])  # Eq. 9
+    B = hill_B_m_s(th[:, 3], th[:, 0], th[:, 1], 0.0)  # Eq. 10, kappa_v = 0
+    return np.column_stack([th, A, B])
+
+
+def _log_gradients(theta, idx):
+    """d ln(q) / d ln(theta_j), (6, len(idx)): identity rows for the parameters, Eqs. 9-10
+    for A and B."""
+    R = theta[1]
+    G = np.zeros((6, 4))
+    G[:4, :4] = np.eye(4)
+    G[4, 1] = 1.0 / (1.0 - R)  # ln A = ln R - ln(1 - R) + ln F
+    G[4, 3] = 1.0
+    G[5, 0] = -1.0  # ln B = ln F - ln D - ln(1 - R)
+    G[5, 1] = R / (1.0 - R)
+    G[5, 3] = 1.0
+    return G[:, idx]
+
+
+def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, n_iter=4):
+    """Refit the free parameters of every profile problem (q, value) at once (batched
+    Levenberg-Marquardt in ln theta), started on the Wald ellipsoid's conditional optimum
+    ln theta_hat + cov G_q^T / (G_q cov G_q^T) * ln(value / q_hat).  Returns chi^2 per
+    problem and the refitted theta."""
+    K = len(specs)
+    lo = np.log([bounds[n][0] for n in PARAMETERS])
+    hi = np.log([bounds[n][1] for n in PARAMETERS])
+    frees = [[j for j in idx if j != _substituted(q)] for q, _ in specs]
+    nf = len(frees[0])
+    qhat = quantity_values(theta_hat)[0]
+    x = np.empty((K, nf))
+    for i, (q, v) in enumerate(specs):
+        d = cov_ln @ G[q] / float(G[q] @ cov_ln @ G[q]) * np.log(v / qhat[q])
+        full = np.log(theta_hat)
+        full[idx] += d
+        x[i] = full[frees[i]]
+    lam = np.full(K, 1e-3)
+
+    def thetas(xx):
+        return np.vstack([_theta_from(q, np.array([v]), frees[i], np.exp(xx[i])[None],
+                                      theta_hat) for i, (q, v) in enumerate(specs)])
+
+    def evaluate(xx):
+        sets = [thetas(xx)]
+        for a in range(nf):
+            d = np.zeros_like(xx)
+            d[:, a] = REL_STEP
+            sets.append(thetas(xx + d))
+        S = np.stack(sets, axis=1).reshape(-1, 4)
+        r = problem.residuals(S).reshape(K, nf + 1, -1)
+        J = (r[:, 1:] - r[:, :1]) / REL_STEP  # (K, nf, n_obs)
+        return r[:, 0], J
+
+    r, J = evaluate(x)
+    chi = np.sum(r**2, axis=1)
+    for _ in range(n_iter):
+        if nf == 0:
+            break
+        H = np.einsum("kan,kbn->kab", J, J)
+        g = np.einsum("kan,kn->ka", J, r)
+        step = np.empty_like(x)
+        for i in range(K):
+            Hd = H[i] + lam[i] * np.diag(np.diag(H[i]) + 1e-12)
+            step[i] = -np.linalg.solve(Hd, g[i])
+        lo_f = np.array([lo[f] for f in frees])
+        hi_f = np.array([hi[f] for f in frees])
+        xt = np.clip(x + step, lo_f, hi_f)
+        rt, Jt = evaluate(xt)
+        ct = np.sum(rt**2, axis=1)
+        ok = np.isfinite(ct) & (ct < chi)
+        x[ok], r[ok], J[ok], chi[ok] = xt[ok], rt[ok], Jt[ok], ct[ok]
+        lam = np.where(ok, lam / 3.0, lam * 4.0)
+    return chi, thetas(x)
+
+
+def profile_intervals(problem, res, bounds, redchi):
+    """95 % profile-likelihood intervals of the six quantities (NaN where not found).
+
+    Signed root s(c) = +-sqrt((chi^2(q) - chi^2_min) / redchi) at q = q_hat exp(c se_ln q),
+    two secant rounds on s = +-1.96 starting from c = +-2 (Wald standard errors), every
+    profile refit of a round a lane of the same batched integration.  Returns per quantity
+    (low, high, status) with status "ok", "unbounded" (flat profile or edge beyond
+    CI_MAX_SE), "at bound" (the interval reaches a parameter bound) or "not varied".
+    """
+    theta = res["estimate"]
+    idx = res["idx"]
+    J = res["J_log"]
+    cov = np.linalg.pinv(J.T @ J) * redchi
+    G = _log_gradients(theta, idx)
+    se_ln = np.sqrt(np.clip(np.einsum("qa,ab,qb->q", G, cov, G), 0.0, None))
+    qhat = quantity_values(theta)[0]
+    active = [q for q in range(6) if _substituted(q) in idx and se_ln[q] > 0]
+    out = {q: (np.nan, np.nan, "not varied") for q in range(6)}
+    if not active:
+        return out, se_ln
+    chi0 = res["chisqr"]
+    sides = [(q, s) for q in active for s in (-1.0, 1.0)]
+    c_pts = {k: [(0.0, 0.0)] for k in sides}
+    at_bound = {k: False for k in sides}
+    c_next = {k: 2.0 for k in sides}
+    for _round in range(2):
+        specs = [(q, qhat[q] * np.exp(s * c_next[(q, s)] * se_ln[q])) for q, s in sides]
+        chi, th = _batched_profiles(problem, specs, theta, idx, bounds, cov, G)
+        for (q, s), c2, t in zip(sides, chi, th):
+            root = np.sqrt(max(c2 - chi0, 0.0) / redchi)
+            c_pts[(q, s)].append((c_next[(q, s)], root))
+            inside = all(bounds[n][0] * (1 + 1e-6) < t[j] < bounds[n][1] * (1 - 1e-6)
+                         for j, n in enumerate(PARAMETERS) if j in idx)
+            at_bound[(q, s)] = not inside
+            (ca, ra), (cb, rb) = c_pts[(q, s)][-2:]
+            slope = (rb - ra) / (cb - ca)
+            c_next[(q, s)] = cb + (Z95 - rb) / slope if slope > 1e-9 else np.inf
+            c_next[(q, s)] = float(np.clip(c_next[(q, s)], 0.2, CI_MAX_SE * 1.5))
+    for q in active:
+        edges, status = [], "ok"
+        for s in (-1.0, 1.0):
+            (ca, ra), (cb, rb) = sorted(c_pts[(q, s)][-2:])
+            slope = (rb - ra) / (cb - ca) if cb != ca else 0.0
+            c = ca + (Z95 - ra) / slope if slope > 1e-9 else np.inf
+            if not np.isfinite(c) or c > CI_MAX_SE:
+                status = "unbounded"
+            elif at_bound[(q, s)] and c >= max(ca, cb) - 1e-9:
+                status = "at bound"
+            edges.append(qhat[q] * np.exp(s * c * se_ln[q]) if np.isfinite(c) else np.nan)
+        out[q] = (min(edges), max(edges), status)
+    return out, se_ln
+
+
+# --- the whole analysis -----------------------------------------------------------------------
+
+
+def mode_of(ds):
+    if ds.protocol == "qrf":
+        return "qrf"
+    return "time" if ds.kind == "recordings" or "time_s" in ds.columns else "plane"
+
+
+def analyse(ds, points, r_squared_min):
+    """The structure table (one row per quantity, COLUMNS plus quality columns), the fitted
+    model's curves for the figure and a summary dict."""
+    from .fit import fit_quality
+
+    mode = mode_of(ds)
+    runs = observations(ds, points)
+    if mode == "qrf" and not np.isfinite(runs[0].channels["velocity_m_s"][1]):
+        # no repeats: no independent noise estimate; weight 1 mm/s, rescaled below
+        for r in runs:
+            r.channels["velocity_m_s"] = (r.channels["velocity_m_s"][0], 1e-3)
+    free_F = bool(getattr(ds, "structure_free_F_max", False))
+    theta0 = start_values(ds, runs, points, free_F)
+    bounds = bounds_of(theta0, ds.F_max_N)
+    T = None
+    if mode == "plane":
+        tau = max(theta0[0] / theta0[2], 2 * np.pi * np.sqrt(np.max([r.load for r in runs])
+                                                             / theta0[2]))
+        T = 20.0 * tau
+    problem = Problem(runs, mode, T)
+    sens, seen = sensitivities(problem, theta0)
+    vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
+    start = _grid_start(problem, theta0, vary, bounds)
+    res = fit(problem, start, vary, bounds)
+    n, p = problem.n_obs, len(res["idx"])
+    redchi = res["chisqr"] / max(n - p, 1)
+    data = problem.data_vector()
+    pred, sig = problem.predict(res["estimate"])
+    w = 1.0 / sig[0] ** 2
+    ss_res = float(np.sum(w * (pred[0] - data) ** 2))
+    ss_tot = float(np.sum(w * (data - np.average(data, weights=w)) ** 2))
+    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
+    noise_known = not (mode == "qrf" and len(runs) and runs[0].channels["velocity_m_s"][1]
+                       == 1e-3 and not np.isfinite(_repeat_sd(
+                           points["F_ext_N"].to_numpy(float),
+                           points["velocity_m_s"].to_numpy(float))))
+    vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
+    quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
+    reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
+    if not noise_known:
+        reasons.append("no independent noise estimate (QR_F without repeats): reduced chi^2 "
+                       "cannot test the model")
+        cis, se_ln = profile_intervals(problem, res, bounds, redchi)
+        redchi_reported = np.nan
+    else:
+        cis, se_ln = profile_intervals(problem, res, bounds, max(redchi, 1e-300))
+        redchi_reported = redchi
+        if not redchi <= REDCHI_MAX:
+            reasons.append(f"reduced chi^2 = {redchi:.3g} > {REDCHI_MAX:g}: the AE-PDE-SE "
+                           "model does not describe these data")
+    trusted = not reasons
+    qv = quantity_values(res["estimate"])[0]
+    rms = float(np.sqrt(np.mean((pred[0] - data) ** 2)))
+    rows = []
+    for q, name in enumerate(QUANTITIES):
+        lo, hi, status = cis[q]
+        fixed = name == "F_max_N" and not vary[3]
+        determined = status == "ok" and np.isfinite(lo) and np.isfinite(hi)
+        if fixed:
+            reason = "fixed at dataset.yaml F_max_N"
+        elif status == "not varied":
+            reason = "zero sensitivity: these data cannot see it"
+        else:
+            reason = "" if determined else f"95 % interval {status}"
+        rows.append({
+            "parameter": name,
+            "estimate": float(qv[q]) if (determined or fixed) else np.nan,
+            "stderr": float(qv[q] * se_ln[q]) if determined else (0.0 if fixed else np.nan),
+            "ci_low": float(lo) if determined else (float(qv[q]) if fixed else np.nan),
+            "ci_high": float(hi) if determined else (float(qv[q]) if fixed else np.nan),
+            "determined": bool(determined),
+            "trusted": bool(trusted),
+            "undetermined_reason": reason,
+            "sensitivity": float(sens[_substituted(q)]),
+            "fit_value": float(qv[q]),
+            "redchi": float(redchi_reported),
+            "residual_rms_weighted": float(np.sqrt(res["chisqr"] / n)),
+            "residual_rms": rms,
+            "r_squared": float(r2),
+            "n_points": int(n),
+            "n_free": int(p),
+            "dof": int(quality["dof"]),
+            "at_bound": quality["at_bound"],
+            "trust_reason": "; ".join(reasons),
+            "ci_method": "profile likelihood",
+            "observables": {"time": "y2(t)-y2(0), F(t)" if ds.kind == "recordings"
+                            else "v(t), F(t)", "plane": "v(F) on the falling-force branch",
+                            "qrf": "v at F_ext (Eq. 13)"}[mode],
+        })
+    table = pd.DataFrame(rows)
+    return {"table": table, "problem": problem, "result": res, "redchi": redchi_reported,
+            "trusted": trusted, "trust_reason": "; ".join(reasons), "mode": mode,
+            "theta": res["estimate"], "runs": runs}
+
+
+def model_curves(problem, theta, n_t=2000):
+    """The fitted model's trajectories per run: time_s, velocity_m_s, force_N (QR_M)."""
+    if problem.mode == "qrf":
+        return None
+    t_end = float(problem.t_eval[-1])
+    t = np.linspace(0.0, t_end, n_t)
+    Y = qrm_after_release(np.asarray(theta)[None], problem.loads, t)[0]
+    parts = []
+    for i, r in enumerate(problem.runs):
+        parts.append(pd.DataFrame({"file": r.file, "load": r.load, "time_s": t,
+                                   "velocity_m_s": Y[i, :, 2],
+                                   "force_N": model.se_force_exact_N(Y[i])}))
+    return pd.concat(parts, ignore_index=True)
+
+
+# --- synthetic recordings with known structure (known-answer tests, shipped example) ---------
+
+
+def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s=1e-3,
+                             y2_step_m=5e-6, force_noise_N=0.02, t_release_s=3.0,
+                             solver_tol=1e-9):
+    """Sensor-like QR_M recordings of the model itself with known theta = (D, R, k, F).
+
+    The full protocol (3 s isometric pre-phase from a slack SE, protocols.simulate_qrm),
+    sampled at ``dt_s``; y2 quantised to ``y2_step_m`` (a linear encoder), F_CE plus Gaussian
+    noise of ``force_noise_N`` from ``rng`` (a load cell).  Returns {mass_kg: DataFrame
+    time_s, y2_m, force_N}.
+    """
+    from .protocols import Geometry, Muscle, Solver, simulate_qrm
+
+    D, R, k, F = (float(x) for x in theta)
+    mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
+    geo = Geometry(l_SE0_m=L_SE0_M)
+    res = simulate_qrm(mus, geo, Solver(solver_tol, solver_tol), np.asarray(masses_kg, float),
+                       t_release_s, dt_s, [], convergence_tol=1e-12, t_max_s=t_window_s[1],
+                       dt_pre_s=dt_s)
+    t = res.samples_t
+    keep = (t >= t_window_s[0] - 1e-9) & (t <= t_window_s[1] + 1e-9)
+    out = {}
+    for i, m in enumerate(masses_kg):
+        y = res.samples_y[i, keep]
+        _, y2 = model.lengths_m(y, k, L_SE0_M)
+        y2q = np.round(y2 / y2_step_m) * y2_step_m
+        Fn = model.se_force_exact_N(y) + force_noise_N * rng.standard_normal(y.shape[0])
+        out[float(m)] = pd.DataFrame({"time_s": np.round(t[keep], 9), "y2_m": y2q,
+                                      "force_N": Fn})
+    return out
+
+
+def write_recordings_dataset(folder, recordings, F_max_N, description, source, extra=None):
+    """Write {mass_kg: recording} as a ``recordings`` dataset folder (dataset.yaml and one
+    comma-separated file per run, docs/external_data.md); returns the folder."""
+    from pathlib import Path
+
+    import yaml
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for m, d in recordings.items():
+        name = f"qrm_{round(m * 1000):04d}g.csv"
+        lines = ["time,linear_encoder,load_cell"]
+        lines += [f"{a:.3f},{b:.6f},{c:.4f}" for a, b, c in
+                  zip(d["time_s"], d["y2_m"], d["force_N"])]
+        (folder / name).write_text("\n".join(lines) + "\n")
+        runs.append({"file": name, "mass_kg": float(m)})
+    doc = {"description": description, "source": source, "kind": "recordings",
+           "F_max_N": float(F_max_N), **(extra or {}), "delimiter": ",",
+           "columns": {"time_s": "time", "y2_m": "linear_encoder", "force_N": "load_cell"},
+           "runs": runs}
+    (folder / "dataset.yaml").write_text(
+        yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100))
+    return folder
