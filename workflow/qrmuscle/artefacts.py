@@ -46,6 +46,7 @@ SCHEMA_VERSIONS = {
     "external_fits": 1,
     "external_kappa_points": 1,
     "external_kappa_trajectories": 1,
+    "external_structure": 1,
     "manifold_points": 1,
     "identifiability": 1,
     "design_sensitivity": 1,

@@ -223,7 +223,9 @@ class Problem:
             self.t_eval = np.unique(np.concatenate([r.t for r in runs]))
             self._idx = [np.searchsorted(self.t_eval, r.t) for r in runs]
         elif mode == "plane":
-            self.t_eval = np.linspace(0.0, t_plane_s, 4001)
+            t_fine_s, t_end_s = t_plane_s
+            self.t_eval = np.union1d(np.linspace(0.0, t_fine_s, 4001),
+                                     np.linspace(0.0, t_end_s, 1001))
             self._branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
         parts = []
@@ -259,6 +261,7 @@ class Problem:
                  "R_PDE": th[:, 1:2]}
             return model.y1_rate_m_s(F[None, :], p), sig  # Eq. 13 with F_SE = F_ext (Eq. 14)
         Y = qrm_after_release(th, self.loads, self.t_eval)
+        self._lane_p = _lane_params(th, self.loads)
         k = th[:, 2][:, None]
         out = []
         col = 0
@@ -282,10 +285,17 @@ class Problem:
             for s in range(S):
                 Fm, v = F[s], y[s, :, 2]
                 stop = _model_branch_end(Fm)
-                Fb, vb = Fm[:stop][::-1], v[:stop][::-1]  # increasing force for interp
-                vm[s] = np.interp(Fd, Fb, vb)
-                slope = np.interp(Fd, Fb, np.gradient(vb, Fb)) if Fb.size > 2 else 0.0
-                sig[s, col:col + b.size] = np.sqrt(sv**2 + (slope * sF) ** 2)
+                # dv/dF = (dv/dt) / (dF/dt) along the branch (Eqs. 13, 15)
+                a = model.rhs_qrm(0.0, y[s, :stop], {k_: np.full(stop, val[s * len(self.runs)
+                                                                         + i])
+                                                     for k_, val in self._lane_p.items()})
+                dFdt = th[s, 2] * (y[s, :stop, 2] - a[:, 0])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    slope = np.where(dFdt != 0, a[:, 2] / dFdt, np.inf)
+                Fb, first = np.unique(Fm[:stop], return_index=True)  # increasing force
+                vm[s] = np.interp(Fd, Fb, v[:stop][first])
+                sl = np.interp(Fd, Fb, np.minimum(np.abs(slope[first]), 1e12))
+                sig[s, col:col + b.size] = np.sqrt(sv**2 + (sl * sF) ** 2)
             out.append(vm)
             col += b.size
         return np.concatenate(out, axis=1), sig
@@ -298,10 +308,10 @@ class Problem:
 def _falling_branch(F, sd):
     """Indices of a time-less trajectory's monotone-falling-force branch: from the first
     sample to the lowest force before the force first rises 3 noise SD above its running
-    minimum."""
+    minimum or falls to within 3 noise SD of zero (a slack SE: v is no function of F)."""
     run_min = np.minimum.accumulate(F)
-    up = np.nonzero(F > run_min + 3.0 * sd)[0]
-    end = int(up[0]) if up.size else F.size
+    up = np.nonzero((F > run_min + 3.0 * sd) | (F <= 3.0 * sd))[0]  # rising, or SE slack
+    end = max(int(up[0]) if up.size else F.size, 1)
     stop = int(np.argmin(F[:end])) + 1
     return np.arange(stop)
 
@@ -340,8 +350,9 @@ def bounds_of(theta0, F_data):
 
 
 def _grid_start(problem, theta0, vary, bounds):
-    """Best of a small batched grid around the start (D x 1/2..4, R x 1/2..2, k x 1/2..2)."""
-    fac_D = (0.5, 1.0, 2.0, 4.0) if vary[0] else (1.0,)
+    """Best of a small batched grid around the start (D x 1/2..16: the naive QR_M hyperbola
+    underestimates D_PDE,max; R x 1/2..2, k x 1/2..2), one batched call."""
+    fac_D = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0) if vary[0] else (1.0,)
     fac_R = (0.5, 1.0, 2.0) if vary[1] else (1.0,)
     fac_k = (0.5, 1.0, 2.0) if vary[2] else (1.0,)
     sets = []
@@ -586,10 +597,9 @@ def analyse(ds, points, r_squared_min):
     theta0 = start_values(ds, runs, points, free_F)
     bounds = bounds_of(theta0, ds.F_max_N)
     T = None
-    if mode == "plane":
-        tau = max(theta0[0] / theta0[2], 2 * np.pi * np.sqrt(np.max([r.load for r in runs])
-                                                             / theta0[2]))
-        T = 20.0 * tau
+    if mode == "plane":  # model grid: fine over 5 spring-mass periods, coarse to 20 D/k
+        period = 2 * np.pi * np.sqrt(np.max([r.load for r in runs]) / theta0[2])
+        T = (5.0 * period, max(20.0 * theta0[0] / theta0[2], 5.0 * period))
     problem = Problem(runs, mode, T)
     sens, seen = sensitivities(problem, theta0)
     vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
@@ -630,17 +640,17 @@ def analyse(ds, points, r_squared_min):
         fixed = name == "F_max_N" and not vary[3]
         determined = status == "ok" and np.isfinite(lo) and np.isfinite(hi)
         if fixed:
-            reason = "fixed at dataset.yaml F_max_N"
+            reason = "not fitted: fixed at dataset.yaml F_max_N (structure_free_F_max: false)"
         elif status == "not varied":
             reason = "zero sensitivity: these data cannot see it"
         else:
             reason = "" if determined else f"95 % interval {status}"
-        rows.append({
+        rows.append({  # not determined: no number claimed (fit_value keeps the fit's value)
             "parameter": name,
-            "estimate": float(qv[q]) if (determined or fixed) else np.nan,
-            "stderr": float(qv[q] * se_ln[q]) if determined else (0.0 if fixed else np.nan),
-            "ci_low": float(lo) if determined else (float(qv[q]) if fixed else np.nan),
-            "ci_high": float(hi) if determined else (float(qv[q]) if fixed else np.nan),
+            "estimate": float(qv[q]) if determined else np.nan,
+            "stderr": float(qv[q] * se_ln[q]) if determined else np.nan,
+            "ci_low": float(lo) if determined else np.nan,
+            "ci_high": float(hi) if determined else np.nan,
             "determined": bool(determined),
             "trusted": bool(trusted),
             "undetermined_reason": reason,

@@ -4,8 +4,11 @@
 # dataset, file, column and row, before any job runs.
 
 from qrmuscle import external as _external  # noqa: E402
+from qrmuscle import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
+for _ds in EXTERNAL.values():  # data too short for the structure fit: refused here too
+    _structure.check_dataset(_ds)
 EXTERNAL_KAPPA = [n for n in sorted(EXTERNAL) if EXTERNAL[n].has_kappa]
 EXTERNAL_PLAIN = [n for n in sorted(EXTERNAL) if not EXTERNAL[n].has_kappa]
 EXTERNAL_PARAMS = dict(
@@ -17,6 +20,13 @@ EXTERNAL_PARAMS = dict(
 )
 
 EXTRA_TARGETS.append(lambda: _external.targets(EXTERNAL))
+EXTRA_TARGETS.append(
+    lambda: [
+        f"results/external/{n}/{f}"
+        for n in sorted(EXTERNAL)
+        for f in ("structure.parquet", "structure.png")
+    ]
+)
 
 
 rule external_analysis:
@@ -71,3 +81,30 @@ rule external_analysis_kappa:
         **EXTERNAL_PARAMS,
     script:
         "../scripts/external_analysis.py"
+
+
+rule external_structure:
+    input:
+        unpack(lambda w: _external.rule_inputs(EXTERNAL[w.dataset])),
+        points="results/external/{dataset}/points.parquet",
+        fits="results/external/{dataset}/fits.parquet",
+    output:
+        structure="results/external/{dataset}/structure.parquet",
+        figure=report(
+            "results/external/{dataset}/structure.png",
+            caption="../report/structure.rst",
+            category="Your own data",
+            labels={"dataset": "{dataset}", "figure": "structure"},
+        ),
+    log:
+        "results/logs/external/{dataset}_structure.log",
+    benchmark:
+        "results/benchmarks/rules/external_structure/{dataset}.tsv"
+    wildcard_constraints:
+        dataset=_external.wildcard_pattern(EXTERNAL),
+    conda:
+        ENV
+    params:
+        fit=config["fit"],
+    script:
+        "../scripts/external_structure.py"

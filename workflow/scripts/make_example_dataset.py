@@ -13,6 +13,11 @@ identically (seeded) by running it again.
 * ``example_model_fv``: force-velocity trajectories of the numerical model's QR_M runs
   (protocols.simulate_qrm), 1 ms samples over the first 0.15 s after release, tab-delimited,
   shortening *positive* (the other sign convention and kind).
+* ``example_model_qrm``: known-answer QR_M recordings (time, y2, force) of the model itself
+  with a muscle that is not the default (D, R, k_SE in its README), sensor-like: 1 kHz, y2
+  quantised to 5 um, 0.02 N Gaussian force noise (seeded); the structure fit must recover it.
+* ``example_model_fv_timeless``: a small (mouse-sized) muscle's QR_M force-velocity
+  trajectories without a time column (as digitised from a published figure), with noise.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ from qrmuscle.pipeline import (  # noqa: E402
 from qrmuscle.protocols import EVENT_VMAX, simulate_qrm  # noqa: E402
 from qrmuscle.records import qrm_trajectory_table  # noqa: E402
 from qrmuscle.rig import Rig, qrm_sweep  # noqa: E402
+from qrmuscle.structure import synthetic_qrm_recordings, write_recordings_dataset  # noqa: E402
+from qrmuscle.theory import derive_pde_parameters  # noqa: E402
 
 MUSCLE = "rat_gastrocnemius"
 RIG_MASSES_KG = [0.1, 0.3, 0.5, 0.7, 0.9]
@@ -44,6 +51,14 @@ RIG_WINDOW_S = (-0.2, 1.0)
 FV_MASSES_KG = [0.1, 0.4, 0.7, 1.0]
 FV_WINDOW_S = (0.0, 0.15)
 FV_DT_S = 0.001
+# known-answer structure datasets (issue 13): muscles that are not the default rat
+KNOWN = {"F_max_N": 20.0, "hill_A_N": 5.0, "hill_B_m_s": 0.06, "k_SE_N_m": 3000.0}
+KNOWN_MASSES_KG = [0.2, 0.5, 0.8, 1.1, 1.4]
+KNOWN_SEED = 13
+TIMELESS = {"F_max_N": 2.0, "hill_A_N": 0.5, "hill_B_m_s": 0.03, "k_SE_N_m": 400.0}
+TIMELESS_MASSES_KG = [0.02, 0.05, 0.08, 0.11, 0.14]
+TIMELESS_SEED = 14
+TIMELESS_NOISE = (0.001, 0.005)  # velocity (m/s), force (N)
 
 
 def _config():
@@ -199,6 +214,102 @@ Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_datas
 """
 
 
+def _theta(m):
+    R, D = derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], 0.0)
+    return np.array([D, R, m["k_SE_N_m"], m["F_max_N"]])
+
+
+def make_known_qrm_dataset(out: Path) -> dict:
+    """Model QR_M recordings of a known muscle, sensor-like (structure.synthetic_...)."""
+    theta = _theta(KNOWN)
+    rng = np.random.Generator(np.random.PCG64(KNOWN_SEED))
+    rec = synthetic_qrm_recordings(theta, KNOWN_MASSES_KG, rng)
+    write_recordings_dataset(
+        out, rec, KNOWN["F_max_N"],
+        "known-answer QR_M recordings of the AE-PDE-SE model itself (D, R, k_SE in README.md), "
+        "1 kHz, y2 quantised to 5 um, 0.02 N force noise",
+        f"made by workflow/scripts/make_example_dataset.py (structure.synthetic_qrm_recordings,"
+        f" seed {KNOWN_SEED})", {"k_SE_N_m": KNOWN["k_SE_N_m"]})
+    return {"theta": theta}
+
+
+def make_timeless_dataset(out: Path) -> dict:
+    """A mouse-sized model's QR_M (v, F) trajectories without time, with noise."""
+    from qrmuscle.protocols import Geometry, Muscle, Solver
+
+    theta = _theta(TIMELESS)
+    D, R, k, F = theta
+    mus = Muscle("timeless", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
+    res = simulate_qrm(mus, Geometry(), Solver(1e-9, 1e-9), np.asarray(TIMELESS_MASSES_KG),
+                       3.0, 0.001, [], convergence_tol=1e-12, t_max_s=0.3, dt_pre_s=0.01)
+    rng = np.random.Generator(np.random.PCG64(TIMELESS_SEED))
+    post = res.samples_t >= 0
+    out.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for i, m in enumerate(TIMELESS_MASSES_KG):
+        y = res.samples_y[i, post]
+        v = y[:, 2] + TIMELESS_NOISE[0] * rng.standard_normal(y.shape[0])
+        f = np.maximum(0.0, y[:, 1]) + TIMELESS_NOISE[1] * rng.standard_normal(y.shape[0])
+        name = f"fv_{_grams(m)}.csv"
+        lines = ["v_m_s,F_N"] + [f"{a:.6f},{b:.5f}" for a, b in zip(v, f)]
+        (out / name).write_text("\n".join(lines) + "\n")
+        runs.append({"file": name, "mass_kg": m})
+    doc = {
+        "description": "QR_M force-velocity trajectories of a mouse-sized AE-PDE-SE model "
+                       "without a time axis (as digitised from a figure), with noise",
+        "source": f"made by workflow/scripts/make_example_dataset.py (protocols.simulate_qrm,"
+                  f" seed {TIMELESS_SEED})",
+        "kind": "fv_trajectories", "F_max_N": TIMELESS["F_max_N"],
+        "k_SE_N_m": TIMELESS["k_SE_N_m"], "velocity_sign": "shortening_negative",
+        "delimiter": ",", "columns": {"velocity_m_s": "v_m_s", "force_N": "F_N"}, "runs": runs,
+    }
+    _write_yaml(out / "dataset.yaml", doc, "# Example dataset (see README.md): time-less "
+                "model QR_M force-velocity trajectories.\n")
+    return {"theta": theta}
+
+
+KNOWN_README = """# example_model_qrm: known-answer QR_M recordings (structure fit check)
+
+Made by the project itself: `workflow/scripts/make_example_dataset.py` ran the AE-PDE-SE
+model's full QR_M protocol (`structure.synthetic_qrm_recordings`: 3 s isometric pre-phase,
+release, `protocols.simulate_qrm`, rtol = atol = 1e-9) for a muscle that is *not* the
+default rat: F_AE,max = {F} N, Hill A = {A} N, B = {B} m/s (kappa_v = 0), i.e.
+
+| true value | |
+| --- | --- |
+| D_PDE_max_N_s_m | {D:.6g} |
+| R_PDE | {R:.6g} |
+| k_SE_N_m | {k:.6g} |
+| F_max_N | {F} |
+| hill_A_N | {A} |
+| hill_B_m_s | {B} |
+
+Masses {masses} kg, one run each, -0.2 s to 1.0 s around the release at 1 kHz, as a rig
+records them: y2 from a linear encoder quantised to 5 um, F_CE from a load cell with
+0.02 N Gaussian noise (numpy PCG64 seed {seed}).  No y1 (a real rig rarely has it).
+
+`results/external/example_model_qrm/structure.parquet` must give these values back within
+5 % and inside its 95 % intervals (tests/test_structure.py asserts it on the artefact).
+
+Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
+"""
+
+TIMELESS_README = """# example_model_fv_timeless: time-less QR_M force-velocity trajectories
+
+Made by the project itself: `workflow/scripts/make_example_dataset.py` ran the AE-PDE-SE
+model's QR_M protocol for a mouse-sized muscle, F_AE,max = {F} N, A = {A} N, B = {B} m/s,
+k_SE = {k} N/m (D_PDE,max = {D:.6g} N s/m, R_PDE = {R:.6g}), masses {masses} kg, kept
+0.3 s after release in 1 ms samples and dropped the time column, as a force-velocity curve
+digitised from a publication would come.  Noise: {sv} m/s on v, {sF} N on F (numpy PCG64
+seed {seed}).  Comma-separated, columns `v_m_s` (shortening negative), `F_N`.
+
+Without time the structure fit compares the model's v(F) along the branch where the force
+falls monotonically with the data's (docs/external_data.md).
+
+Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
+"""
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "data" / "external"))
@@ -217,6 +328,17 @@ def main(argv=None):
     (out / "example_model_fv" / "README.md").write_text(FV_README.format(
         masses=", ".join(f"{m:g}" for m in FV_MASSES_KG), t1=FV_WINDOW_S[1], dt=FV_DT_S,
         rows=rows))
+    kn = make_known_qrm_dataset(out / "example_model_qrm")
+    D, R, k, F = kn["theta"]
+    (out / "example_model_qrm" / "README.md").write_text(KNOWN_README.format(
+        F=KNOWN["F_max_N"], A=KNOWN["hill_A_N"], B=KNOWN["hill_B_m_s"], D=D, R=R, k=k,
+        masses=", ".join(f"{m:g}" for m in KNOWN_MASSES_KG), seed=KNOWN_SEED))
+    tl = make_timeless_dataset(out / "example_model_fv_timeless")
+    D, R, k, F = tl["theta"]
+    (out / "example_model_fv_timeless" / "README.md").write_text(TIMELESS_README.format(
+        F=TIMELESS["F_max_N"], A=TIMELESS["hill_A_N"], B=TIMELESS["hill_B_m_s"], k=k, D=D, R=R,
+        masses=", ".join(f"{m:g}" for m in TIMELESS_MASSES_KG), sv=TIMELESS_NOISE[0],
+        sF=TIMELESS_NOISE[1], seed=TIMELESS_SEED))
     print("example_rig_qrm:", rig)
     print("example_model_fv: exact v_max (mass_kg, t_s, v_m_s):", fv["exact_vmax"])
 

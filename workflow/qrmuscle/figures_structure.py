@@ -1,0 +1,149 @@
+"""Figure of an external dataset's structure fit (results/external/<dataset>/structure.png)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import theory
+from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, _mass_colours, plt
+
+
+def _data_velocity(run, dt=None):
+    """Display only: the data's velocity (recordings: Savitzky-Golay derivative of y2)."""
+    from scipy.signal import savgol_filter
+
+    if "velocity_m_s" in run.channels:
+        return run.channels["velocity_m_s"][0]
+    dt = float(np.median(np.diff(run.t)))
+    x = run.channels["dy2_m"][0]
+    w = min(11, x.size - (1 - x.size % 2))
+    return savgol_filter(x, w, 3, deriv=1, delta=dt)
+
+
+def _fmt(x, unit=""):
+    return "n.d." if not np.isfinite(x) else f"{x:.4g}{unit}"
+
+
+def summary_sentence(name, table, fits, protocol):
+    """One sentence: what the data imply for the isotonic Hill curve, against the naive
+    hyperbola through the extracted points."""
+    t = table.set_index("parameter")
+    B, A = t.loc["hill_B_m_s"], t.loc["hill_A_N"]
+    naive = fits.set_index("dataset").loc[name] if name in set(fits["dataset"]) else None
+    s = (f"these {'QR_M' if protocol == 'qrm' else 'QR_F'} data imply an isotonic "
+         f"B of {_fmt(B['estimate'])} m/s (95 % CI {_fmt(B['ci_low'])}-{_fmt(B['ci_high'])}) "
+         f"and A of {_fmt(A['estimate'])} N")
+    if naive is not None and protocol == "qrm":
+        nb = theory.hill_B_m_s(naive["F_max_N"], naive["D_PDE_max_N_s_m"], naive["R_PDE"])
+        s += f"; a hyperbola through their peaks would say B = {nb:.3g} m/s"
+    if not bool(t["trusted"].iloc[0]):
+        s += " -- NOT TRUSTED: " + str(t["trust_reason"].iloc[0])
+    return s[0].upper() + s[1:] + "."
+
+
+def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
+    """(a) the data's trajectories and the fitted model's in the F-v plane; (b) force over
+    time (time-less data: the model's v(F) residual); (c) extracted points, the naive
+    kappa_v = 0 hyperbola through them, the fitted model's isotonic (kappa_v = 0) curve and
+    the kappa_v = 1 spring-mass line of the fitted k_SE (Eq. A11)."""
+    table, problem = out["table"], out["problem"]
+    t = table.set_index("parameter")
+    theta = out["theta"]
+    qrm = load_name == "mass_kg"
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0))
+    norm = _mass_colours(np.array([r.load for r in out["runs"]]))
+    ax = axes[0]
+    vmax = 0.0
+    if qrm:
+        for r in out["runs"]:
+            c = MASS_CMAP(norm(r.load))
+            v = _data_velocity(r)
+            vmax = max(vmax, float(np.max(-v)))
+            ax.plot(-v, r.channels["force_N"][0], ".", ms=1.5, color=c, alpha=0.5)
+        for f, g in curves.groupby("file", sort=True):
+            ax.plot(-g["velocity_m_s"], g["force_N"], "--", color="k", lw=0.8)
+        ax.plot([], [], ".", color=GREY, label="data")
+        ax.plot([], [], "--", color="k", label="fitted AE-PDE-SE model")
+    else:
+        v = points["velocity_m_s"].to_numpy()
+        vmax = float(np.max(-v))
+        ax.plot(-v, points["force_N"], "o", mfc="none", color="k", label="QR$_F$ points")
+        F = np.linspace(0, F_max_N, 100)
+        vm = theory.hyperbola_velocity_m_s(F, theta[3], theta[0], theta[1])
+        ax.plot(-vm, F, "-", color=GREEN, label="fitted model (Eq. 7)")
+    ax.set_xlim(0, 1.15 * vmax)
+    ax.set_ylim(0, 1.15 * max(F_max_N, theta[3]))
+    ax.set_xlabel(XLABEL)
+    ax.set_ylabel(YLABEL)
+    ax.set_title("(a) trajectories: data and fitted model")
+    ax.legend(fontsize=8, loc="upper right")
+    ax = axes[1]
+    if problem.mode == "time":
+        for r in out["runs"]:
+            ax.plot(r.t, r.channels["force_N"][0], ".", ms=1.5, color=MASS_CMAP(norm(r.load)),
+                    alpha=0.5)
+        for f, g in curves.groupby("file", sort=True):
+            ax.plot(g["time_s"], g["force_N"], "--", color="k", lw=0.8)
+        ax.set_xlabel("time after release (s)")
+        ax.set_ylabel(YLABEL)
+        ax.set_title("(b) force over time")
+    else:
+        data = problem.data_vector()
+        pred, sig = problem.predict(theta)
+        Fx = (np.concatenate([r.channels["force_N"][0][b] for r, b in
+                              zip(problem.runs, problem._branch)])
+              if problem.mode == "plane" else points["force_N"].to_numpy())
+        ax.plot(Fx, (data - pred[0]) / sig[0], ".", ms=2, color="k")
+        ax.axhline(0, color=GREY, lw=0.8)
+        ax.set_xlabel(YLABEL)
+        ax.set_ylabel("weighted residual (data - model) / sigma")
+        ax.set_title("(b) residuals in v(F)" if problem.mode == "plane" else "(b) residuals")
+    ax = axes[2]
+    if qrm:
+        vp, Fp = -points["v_max_m_s"].to_numpy(), points["force_at_vmax_N"].to_numpy()
+        ax.plot(vp, Fp, "x", color="k", ms=7, label=r"data: $v_\mathrm{max}$, $F$ there")
+    else:
+        vp, Fp = -points["velocity_m_s"].to_numpy(), points["force_N"].to_numpy()
+        ax.plot(vp, Fp, "o", mfc="none", color="k", label="QR$_F$ points")
+    F = np.linspace(0.0, F_max_N, 200)
+    fx = fits.set_index("dataset")
+    if name in fx.index:
+        f = fx.loc[name]
+        vn = theory.hyperbola_velocity_m_s(F, f["F_max_N"], f["D_PDE_max_N_s_m"], f["R_PDE"])
+        nb = theory.hill_B_m_s(f["F_max_N"], f["D_PDE_max_N_s_m"], f["R_PDE"])
+        na = theory.hill_A_N(f["F_max_N"], f["R_PDE"])
+        ax.plot(-vn, F, "-", color=RED, lw=1.5,
+                label=f"naive hyperbola through the points (A={na:.3g} N, B={nb:.3g} m/s)")
+    Fi = np.linspace(0.0, theta[3], 200)
+    vi = theory.hyperbola_velocity_m_s(Fi, theta[3], theta[0], theta[1], 0.0)
+    A, B = t.loc["hill_A_N"], t.loc["hill_B_m_s"]
+    ax.plot(-vi, Fi, "-", color=GREEN, lw=2.2,
+            label=(r"model-implied isotonic ($\kappa_v = 0$) curve" + "\n"
+                   f"A={_fmt(A['estimate'])} N [{_fmt(A['ci_low'])}, {_fmt(A['ci_high'])}], "
+                   f"B={_fmt(B['estimate'])} m/s [{_fmt(B['ci_low'])}, {_fmt(B['ci_high'])}]"))
+    if qrm and t.loc["k_SE_N_m", "determined"]:
+        v1, F1 = theory.spring_mass_line(theta[3], theta[2])
+        keep = -v1 <= 1.2 * max(vp.max(), 1e-9)
+        ax.plot(-v1[keep], F1[keep], color=GREY, lw=2,
+                label=r"$\kappa_v = 1$ spring-mass line (Eq. A11, fitted $k_\mathrm{SE}$)")
+    ax.set_xlim(0, 1.3 * max(float(vp.max()), 1e-9))
+    ax.set_ylim(0, 1.15 * max(F_max_N, theta[3]))
+    ax.set_xlabel(XLABEL)
+    ax.set_ylabel(YLABEL)
+    ax.set_title("(c) what the data say about the Hill curve")
+    ax.legend(fontsize=7, loc="upper right")
+    rc = out["redchi"]
+    lines = [f"{n}: {_fmt(t.loc[n, 'estimate'])} [{_fmt(t.loc[n, 'ci_low'])}, "
+             f"{_fmt(t.loc[n, 'ci_high'])}]" for n in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m",
+                                                      "F_max_N")]
+    lines.append(f"reduced chi^2 = {_fmt(rc)} (trusted if <= 2)")
+    ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
+            fontsize=7, family="monospace",
+            bbox={"fc": "white", "ec": GREY if out["trusted"] else RED})
+    head = summary_sentence(name, table, fits, "qrm" if qrm else "qrf")
+    import textwrap
+
+    fig.suptitle(f"Structure of {name}: " + "\n".join(textwrap.wrap(head, 150)),
+                 fontsize=9, color="k" if out["trusted"] else RED)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    return fig

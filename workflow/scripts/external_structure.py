@@ -1,0 +1,40 @@
+"""Rule external_structure: the AE-PDE-SE structure of one external dataset by simulation in
+the loop (qrmuscle.structure; docs/external_data.md)."""
+
+import sys
+from pathlib import Path
+
+if "snakemake" not in globals():  # run on its own for debugging, see README
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    import os
+
+    from qrmuscle.mock import mock_snakemake
+
+    snakemake = mock_snakemake("external_structure",
+                               dataset=os.environ.get("QRM_DATASET", "example_model_qrm"))
+sys.path.insert(0, str(Path(snakemake.scriptdir).parent))
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+from qrmuscle import structure  # noqa: E402
+from qrmuscle.artefacts import read_parquet, write_parquet, write_png  # noqa: E402
+from qrmuscle.external import load_dataset  # noqa: E402
+from qrmuscle.figures_structure import structure_figure, summary_sentence  # noqa: E402
+from qrmuscle.smk import prov, setup  # noqa: E402
+
+log = setup(snakemake)
+ds = load_dataset(Path(snakemake.input.dataset).parent)
+points = read_parquet(snakemake.input.points)
+fits = read_parquet(snakemake.input.fits)
+out = structure.analyse(ds, points, snakemake.params.fit["r_squared_min"])
+table = out["table"]
+log.info("%s: %s, %d observations, %d batched evaluations\n%s", ds.name, out["mode"],
+         out["problem"].n_obs, out["problem"].n_evaluations, table.to_string())
+sentence = summary_sentence(ds.name, table, fits, ds.protocol)
+log.info("%s", sentence)
+write_parquet(snakemake.output.structure, table,
+              prov(snakemake, "external_structure", extra={"summary": sentence}))
+curves = structure.model_curves(out["problem"], out["theta"])
+fig = structure_figure(ds.name, out, curves, points, fits, ds.F_max_N, ds.load_name)
+write_png(fig, snakemake.output.figure, prov(snakemake, "figure"))
+plt.close(fig)
