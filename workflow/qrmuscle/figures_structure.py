@@ -133,9 +133,15 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     ax.set_title("(c) what the data say about the Hill curve")
     ax.legend(fontsize=7, loc="upper right")
     rc = out["redchi"]
-    lines = [f"{n}: {_fmt(t.loc[n, 'estimate'])} [{_fmt(t.loc[n, 'ci_low'])}, "
-             f"{_fmt(t.loc[n, 'ci_high'])}]" for n in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m",
-                                                      "F_max_N")]
+    lines = []
+    for n in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "F_max_N"):
+        if str(t.loc[n, "undetermined_reason"]).startswith("not fitted"):
+            lines.append(f"{n}: {_fmt(t.loc[n, 'fit_value'])} (fixed, dataset.yaml)")
+        elif not t.loc[n, "determined"]:
+            lines.append(f"{n}: not determined ({t.loc[n, 'undetermined_reason']})")
+        else:
+            lines.append(f"{n}: {_fmt(t.loc[n, 'estimate'])} [{_fmt(t.loc[n, 'ci_low'])}, "
+                         f"{_fmt(t.loc[n, 'ci_high'])}]")
     lines.append(f"reduced chi^2 = {_fmt(rc)} (trusted if <= 2)")
     ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
             fontsize=7, family="monospace",

@@ -1,0 +1,253 @@
+"""The structure fit of external data (issue 13): known answers, coverage of the 95 %
+profile-likelihood intervals, mismatch reported, parse-time refusal, the artefact."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from pipeline_helpers import REPO, make_workdir, snakemake
+from qrmuscle import structure as S
+from qrmuscle.external import ExternalDataError, analyse, load_all, load_dataset
+from qrmuscle.integrate import solve_batch
+from qrmuscle.theory import G_M_S2, derive_pde_parameters, hill_A_N, hill_B_m_s
+
+CFG = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
+CHECKED = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "hill_A_N", "hill_B_m_s")
+
+
+def _theta(F, A, B, k):
+    R, D = derive_pde_parameters(F, A, B, 0.0)  # Eqs. 11-12
+    return np.array([D, R, k, F])
+
+
+def _fit_folder(folder):
+    ds = load_dataset(folder)
+    pts = analyse(ds, CFG["extract"], 0.5, [0.5], 1e-4, CFG["fit"])["points"]
+    return ds, S.analyse(ds, pts, CFG["fit"]["r_squared_min"])
+
+
+def _truth(theta):
+    D, R, k, F = theta
+    return dict(zip(CHECKED, (D, R, k, hill_A_N(F, R), hill_B_m_s(F, D, R))))
+
+
+# --- noise estimate ------------------------------------------------------------------------
+
+
+def test_noise_estimate_white_and_quantised():
+    rng = np.random.default_rng(3)
+    t = np.arange(2000) * 1e-3
+    smooth = 5.0 * np.sin(2 * np.pi * 8.0 * t) * np.exp(-t)  # 8 Hz: fast for 1 kHz samples
+    sd = S.noise_sd(smooth + 0.02 * rng.standard_normal(t.size))
+    assert sd == pytest.approx(0.02, rel=0.06)
+    q = 5e-6  # an encoder: a moving signal quantised to q has error sd q / sqrt(12)
+    y = np.round((0.01 * t + 0.002 * np.sin(2 * np.pi * 3 * t)) / q) * q
+    assert S.noise_sd(y) == pytest.approx(q / np.sqrt(12), rel=0.15)
+
+
+# --- known answers --------------------------------------------------------------------------
+
+
+def test_mouse_sized_recordings_recover_the_structure_within_their_intervals(tmp_path):
+    """A muscle far from the default rat (F_AE,max 0.5 N, k_SE 150 N/m) with the same
+    sensor model: D, R, k_SE and the implied A, B within 5 % and inside their 95 % CIs."""
+    theta = _theta(0.5, 0.1, 0.02, 150.0)
+    rec = S.synthetic_qrm_recordings(theta, [0.006, 0.015, 0.03], np.random.default_rng(5),
+                                     t_window_s=(-0.05, 0.6), y2_step_m=1e-6,
+                                     force_noise_N=0.002)
+    ds, out = _fit_folder(S.write_recordings_dataset(tmp_path / "mouse", rec, 0.5, "m", "t"))
+    tab = out["table"].set_index("parameter")
+    for name, true in _truth(theta).items():
+        r = tab.loc[name]
+        assert r["determined"], (name, r["undetermined_reason"])
+        assert r["ci_low"] <= true <= r["ci_high"], (name, true, r["ci_low"], r["ci_high"])
+        assert abs(r["estimate"] / true - 1) < 0.05
+    assert out["trusted"] and out["redchi"] < S.REDCHI_MAX
+    assert not tab.loc["F_max_N", "determined"] and np.isnan(tab.loc["F_max_N", "estimate"])
+
+
+def test_profile_intervals_cover_at_the_nominal_rate():
+    """Coverage over 20 seeds of synthetic recordings (3 masses, 0.4 s): each quantity's 95 %
+    interval holds the true value in at least 16 of 20 (P(X <= 15 | n = 20, p = 0.95) =
+    0.3 %), and all 100 together within 3 binomial SD of 95 % (>= 88.5 %)."""
+    theta = _theta(20.0, 5.0, 0.06, 3000.0)
+    truth = _truth(theta)
+    masses = np.array([0.3, 0.8, 1.3])
+    hits = {n: 0 for n in CHECKED}
+    for seed in range(20):
+        rec = S.synthetic_qrm_recordings(theta, masses, np.random.default_rng(1000 + seed),
+                                         t_window_s=(-0.05, 0.4), force_noise_N=0.02)
+        runs = []
+        for m, d in rec.items():
+            post = d[d["time_s"] >= 0].reset_index(drop=True)
+            y2_0 = float(d[d["time_s"] < 0]["y2_m"].mean())
+            runs.append(S.RunObs(f"{m}", m, post["time_s"].to_numpy(), {
+                "dy2_m": (post["y2_m"].to_numpy() - y2_0, S.noise_sd(post["y2_m"])),
+                "force_N": (post["force_N"].to_numpy(), S.noise_sd(post["force_N"]))}))
+        problem = S.Problem(runs, "time")
+        start = theta * np.array([1.3, 0.8, 0.9, 1.0])
+        bounds = S.bounds_of(theta, theta[3])
+        res = S.fit(problem, start, [True, True, True, False], bounds)
+        redchi = res["chisqr"] / (problem.n_obs - 3)
+        cis, _ = S.profile_intervals(problem, res, bounds, redchi)
+        for q, name in enumerate(S.QUANTITIES):
+            if name in hits:
+                lo, hi, status = cis[q]
+                assert status == "ok"
+                hits[name] += int(lo <= truth[name] <= hi)
+    assert all(h >= 16 for h in hits.values()), hits
+    assert sum(hits.values()) >= 89, hits
+
+
+# --- mismatch -----------------------------------------------------------------------------
+
+
+def _nonlinear_se_recordings(F_max, D, R, c_N_m2, masses, rng, t_end=1.0):
+    """QR_M recordings of a CE whose SE is quadratic, F_SE = c e^2 (stiffness rising with
+    force): not the three-element model with a linear SE.  Released from the isometric
+    state (F_SE = F_AE,max, at rest); 0.2 s held before; y2 quantised to 5 um."""
+    masses = np.asarray(masses, float)
+    n = masses.size
+    e0 = np.sqrt(F_max / c_N_m2)
+
+    def rhs(t, y, p):  # y = [y1, y2, v2]
+        F = c_N_m2 * np.maximum(y[:, 1] - y[:, 0], 0.0) ** 2
+        d = D * ((1 - R) * F / F_max + R)  # Eq. 5
+        out = np.empty_like(y)
+        out[:, 0] = (F - F_max) / d  # Eq. 13
+        out[:, 1] = y[:, 2]
+        out[:, 2] = G_M_S2 - F / p["m"]  # Eq. 15
+        return out
+
+    t = np.round(np.arange(0, int(round(t_end * 1000)) + 1) * 1e-3, 9)
+    y0 = np.column_stack([np.zeros(n), np.full(n, e0), np.zeros(n)])
+    res = solve_batch(rhs, 0.0, y0, t_end, {"m": masses}, 1e-10, 1e-10, t_eval=t)
+    out = {}
+    t_pre = np.round(np.arange(-200, 0) * 1e-3, 9)
+    for i, m in enumerate(masses):
+        y = res.y_eval[i]
+        F = c_N_m2 * np.maximum(y[:, 1] - y[:, 0], 0.0) ** 2
+        tt = np.concatenate([t_pre, t])
+        y2 = np.concatenate([np.full(t_pre.size, e0), y[:, 1]])
+        FF = np.concatenate([np.full(t_pre.size, F_max), F])
+        import pandas as pd
+
+        out[float(m)] = pd.DataFrame({"time_s": tt, "y2_m": np.round(y2 / 5e-6) * 5e-6,
+                                      "force_N": FF + 0.02 * rng.standard_normal(tt.size)})
+    return out
+
+
+def test_a_nonlinear_serial_element_is_reported_as_a_mismatch(tmp_path):
+    from qrmuscle.figures_structure import summary_sentence
+
+    rec = _nonlinear_se_recordings(20.0, 416.7, 0.2, 6e5, [0.2, 0.5, 0.8, 1.1, 1.4],
+                                   np.random.default_rng(8))
+    folder = S.write_recordings_dataset(tmp_path / "nonlinear_se", rec, 20.0, "quadratic SE",
+                                        "tests/test_structure.py")
+    ds, out = _fit_folder(folder)
+    tab = out["table"]
+    assert out["redchi"] > 10 * S.REDCHI_MAX
+    assert not out["trusted"] and not tab["trusted"].any()
+    assert "does not describe these data" in tab["trust_reason"].iloc[0]
+    fits = analyse(ds, CFG["extract"], 0.5, [0.5], 1e-4, CFG["fit"])["fits"]
+    assert "NOT TRUSTED" in summary_sentence(ds.name, tab, fits, "qrm")
+
+
+# --- QR_F points and sensitivities -------------------------------------------------------------
+
+
+def test_qrf_points_cannot_see_k_se_and_recover_d_r(tmp_path):
+    """QR_F: v at F_ext is Eq. 13 with F_SE = F_ext (Eq. 14), k_SE does not enter: its row is
+    not determined (NaN); D and R come back from repeated noisy points."""
+    import pandas as pd
+
+    from qrmuscle.theory import hyperbola_velocity_m_s
+
+    theta = _theta(13.39, 2.68, 0.0416, 2401.0)
+    rng = np.random.default_rng(2)
+    F = np.repeat(np.linspace(1.0, 12.0, 8), 3)
+    v = hyperbola_velocity_m_s(F, theta[3], theta[0], theta[1]) + 0.002 * rng.standard_normal(
+        F.size)
+    pts = pd.DataFrame({"file": [f"r{i}" for i in range(F.size)], "F_ext_N": F,
+                        "repeat": np.tile([0, 1, 2], 8), "force_N": F, "velocity_m_s": v})
+
+    class DS:
+        name, protocol, kind, F_max_N, k_SE_N_m = "qrf", "qrf", "recordings", 13.39, None
+        structure_free_F_max, columns, runs = False, {}, ()
+
+    out = S.analyse(DS, pts, 0.5)
+    tab = out["table"].set_index("parameter")
+    assert not tab.loc["k_SE_N_m", "determined"] and np.isnan(tab.loc["k_SE_N_m", "estimate"])
+    assert tab.loc["k_SE_N_m", "sensitivity"] == 0.0
+    for name in ("D_PDE_max_N_s_m", "R_PDE", "hill_A_N", "hill_B_m_s"):
+        r = tab.loc[name]
+        assert r["determined"] and r["ci_low"] <= _truth(theta)[name] <= r["ci_high"], name
+
+
+# --- parse-time refusal -------------------------------------------------------------------------
+
+
+def _short_dataset(root, n_after):
+    theta = _theta(20.0, 5.0, 0.06, 3000.0)
+    rec = S.synthetic_qrm_recordings(theta, [0.2, 0.5, 0.8], np.random.default_rng(1),
+                                     t_window_s=(-0.01, 0.2))
+    rec[0.5] = rec[0.5][rec[0.5]["time_s"] < n_after * 1e-3 - 1e-9]
+    return S.write_recordings_dataset(root / "short", rec, 20.0, "too short", "test")
+
+
+def test_too_short_recordings_are_refused_at_parse_time(tmp_path):
+    _short_dataset(tmp_path / "data" / "external", 12)
+    ds = load_all(tmp_path / "data" / "external")["short"]
+    with pytest.raises(ExternalDataError, match=r"dataset 'short', file 'qrm_0500g.csv': 12 "
+                                                r"samples after the release"):
+        S.check_dataset(ds)
+    wd = make_workdir(tmp_path / "wd")
+    shutil.copytree(tmp_path / "data", wd / "data")
+    r = snakemake(wd, "-n", "-j1", check=False)
+    assert r.returncode != 0
+    assert "dataset 'short', file 'qrm_0500g.csv': 12 samples" in r.stdout + r.stderr
+
+
+def test_structure_free_f_max_must_be_a_boolean(tmp_path):
+    folder = _short_dataset(tmp_path, 100)
+    meta = yaml.safe_load((folder / "dataset.yaml").read_text())
+    meta["structure_free_F_max"] = "yes"
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta))
+    with pytest.raises(ExternalDataError, match=r"key 'structure_free_F_max': "
+                                                r"structure_free_F_max must be true or false"):
+        load_dataset(folder)
+
+
+# --- the shipped known-answer dataset through snakemake --------------------------------------
+
+
+def test_snakemake_recovers_the_shipped_known_answer_dataset(tmp_path):
+    """data/external/example_model_qrm through `snakemake`: D, R, k_SE, A, B within 5 % of
+    the values its README states and inside the artefact's 95 % intervals."""
+    from qrmuscle.artefacts import read_parquet, read_provenance
+
+    wd = make_workdir(tmp_path / "wd")
+    src = REPO / "data" / "external" / "example_model_qrm"
+    shutil.copytree(src, wd / "data" / "external" / "example_model_qrm")
+    target = "results/external/example_model_qrm/structure.parquet"
+    snakemake(wd, "-j2", target, "results/external/example_model_qrm/structure.png")
+    tab = read_parquet(wd / target)
+    assert list(tab.columns[:7]) == list(S.COLUMNS)
+    assert list(tab["parameter"]) == list(S.QUANTITIES)
+    readme = (src / "README.md").read_text()
+    truth = {}
+    for name in S.QUANTITIES:
+        line = next(x for x in readme.splitlines() if x.startswith(f"| {name} |"))
+        truth[name] = float(line.split("|")[2])
+    t = tab.set_index("parameter")
+    for name in CHECKED:
+        r = t.loc[name]
+        assert r["determined"] and r["trusted"]
+        assert abs(r["estimate"] / truth[name] - 1.0) < 0.05, name
+        assert r["ci_low"] <= truth[name] <= r["ci_high"], (name, truth[name], r["ci_low"],
+                                                             r["ci_high"])
+    assert read_provenance(wd / target)["artefact_kind"] == "external_structure"
