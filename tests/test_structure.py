@@ -78,6 +78,7 @@ def test_profile_intervals_cover_at_the_nominal_rate():
     truth = _truth(theta)
     masses = np.array([0.3, 0.8, 1.3])
     hits = {n: 0 for n in CHECKED}
+    z = {n: [] for n in CHECKED}
     for seed in range(20):
         rec = S.synthetic_qrm_recordings(theta, masses, np.random.default_rng(1000 + seed),
                                          t_window_s=(-0.05, 0.4), force_noise_N=0.02)
@@ -92,13 +93,21 @@ def test_profile_intervals_cover_at_the_nominal_rate():
         start = theta * np.array([1.3, 0.8, 0.9, 1.0])
         bounds = S.bounds_of(theta, theta[3])
         res = S.fit(problem, start, [True, True, True, False], bounds)
-        redchi = res["chisqr"] / (problem.n_obs - 3)
+        redchi = res["chisqr"] / (problem.n_obs - 3 - problem.n_nuisance)
         cis, _ = S.profile_intervals(problem, res, bounds, redchi)
+        est = S.quantity_values(res["estimate"])[0]
         for q, name in enumerate(S.QUANTITIES):
             if name in hits:
                 lo, hi, status = cis[q]
                 assert status == "ok"
                 hits[name] += int(lo <= truth[name] <= hi)
+                z[name].append((est[q] - truth[name]) / ((hi - lo) / (2 * S.Z95)))
+    zsd = {n: float(np.std(v, ddof=1)) for n, v in z.items()}
+    print("coverage hits of 20:", hits, "sd of (estimate - true) / (CI half-width / 1.96):",
+          zsd)
+    # calibrated both ways: the errors' spread matches the intervals' width (the sample SD of
+    # 20 standard normals lies in [0.5, 1.5] with probability > 99.9 %)
+    assert all(0.5 <= v <= 1.5 for v in zsd.values()), zsd
     assert all(h >= 16 for h in hits.values()), hits
     assert sum(hits.values()) >= 89, hits
 

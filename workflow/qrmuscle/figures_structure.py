@@ -24,6 +24,15 @@ def _fmt(x, unit=""):
     return "n.d." if not np.isfinite(x) else f"{x:.4g}{unit}"
 
 
+def _ci(lo, hi, est):
+    """An interval with enough digits to show its width."""
+    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(est)) or est == 0:
+        return "n.d."
+    w = max(abs(hi - lo) / abs(est), 1e-12)
+    d = int(min(10, max(3, np.ceil(-np.log10(w)) + 2)))
+    return f"{lo:.{d}g}-{hi:.{d}g}"
+
+
 def summary_sentence(name, table, fits, protocol):
     """One sentence: what the data imply for the isotonic Hill curve, against the naive
     hyperbola through the extracted points."""
@@ -31,7 +40,8 @@ def summary_sentence(name, table, fits, protocol):
     B, A = t.loc["hill_B_m_s"], t.loc["hill_A_N"]
     naive = fits.set_index("dataset").loc[name] if name in set(fits["dataset"]) else None
     s = (f"these {'QR_M' if protocol == 'qrm' else 'QR_F'} data imply an isotonic "
-         f"B of {_fmt(B['estimate'])} m/s (95 % CI {_fmt(B['ci_low'])}-{_fmt(B['ci_high'])}) "
+         f"B of {_fmt(B['estimate'])} m/s (95 % CI {_ci(B['ci_low'], B['ci_high'], B['estimate'])})"
+         " "
          f"and A of {_fmt(A['estimate'])} N")
     if naive is not None and protocol == "qrm":
         nb = theory.hill_B_m_s(naive["F_max_N"], naive["D_PDE_max_N_s_m"], naive["R_PDE"])

@@ -228,17 +228,19 @@ class Problem:
                                      np.linspace(0.0, t_end_s, 1001))
             self._branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
-        parts = []
+        parts, self._offsets, n = [], [], 0
         for i, r in enumerate(runs):
             for name, (x, sd) in r.channels.items():
-                if mode == "plane" and name == "force_N":
-                    continue
-                if mode == "qrf" and name == "force_N":
+                if mode in ("plane", "qrf") and name == "force_N":
                     continue
                 x = x[self._branch[i]] if mode == "plane" else x
                 parts.append(np.full(x.size, sd))
+                if name == "dy2_m":
+                    self._offsets.append(slice(n, n + x.size))
+                n += x.size
         self.sigma = np.concatenate(parts)
         self.n_obs = self.sigma.size
+        self.n_nuisance = len(self._offsets)  # one y2(0) offset per recorded run
 
     def data_vector(self):
         parts = []
@@ -301,8 +303,15 @@ class Problem:
         return np.concatenate(out, axis=1), sig
 
     def residuals(self, thetas):
+        """(model - data) / sigma, (S, n_obs).  Recordings: y2 at the release is known only
+        to the encoder's step (the held CE reads one constant value), so each run's
+        displacement carries a free offset, profiled out analytically (least squares: the
+        mean residual of the run's displacement samples, which share one sigma)."""
         pred, sig = self.predict(thetas)
-        return (pred - self.data_vector()) / sig
+        r = (pred - self.data_vector()) / sig
+        for sl in self._offsets:
+            r[:, sl] -= r[:, sl].mean(axis=1, keepdims=True)
+        return r
 
 
 def _falling_branch(F, sd):
@@ -349,23 +358,27 @@ def bounds_of(theta0, F_data):
             "F_max_N": (0.5 * F_data, 2.0 * F_data)}
 
 
-def _grid_start(problem, theta0, vary, bounds):
-    """Best of a small batched grid around the start (D x 1/2..16: the naive QR_M hyperbola
-    underestimates D_PDE,max; R x 1/2..2, k x 1/2..2), one batched call."""
-    fac_D = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0) if vary[0] else (1.0,)
-    fac_R = (0.5, 1.0, 2.0) if vary[1] else (1.0,)
-    fac_k = (0.5, 1.0, 2.0) if vary[2] else (1.0,)
-    sets = []
-    for a in fac_D:
-        for b in fac_R:
-            for c in fac_k:
+def start_and_sensitivities(problem, theta0, bounds):
+    """One batched call: the sensitivities d r / d ln(theta) at the start (column norms, in
+    noise SD per 100 % change, and which are non-zero) and the best of a small grid around it
+    (D x 1/2..16: the naive QR_M hyperbola underestimates D_PDE,max; R x 1/2..2, k x 1/2..2)."""
+    sets = [theta0] + [theta0 * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0)
+                       for j in range(4)]
+    lo = [bounds[n][0] for n in PARAMETERS]
+    hi = [bounds[n][1] for n in PARAMETERS]
+    for a in (1.0, 0.5, 2.0, 4.0, 8.0, 16.0):  # factor 1 first: ties (unseen k) keep the start
+        for b in (1.0, 0.5, 2.0):
+            for c in (1.0, 0.5, 2.0):
                 th = theta0 * np.array([a, b, c, 1.0])
                 th[1] = min(th[1], 0.95)
-                sets.append(np.clip(th, [bounds[n][0] for n in PARAMETERS],
-                                    [bounds[n][1] for n in PARAMETERS]))
+                sets.append(np.clip(th, lo, hi))
     sets = np.array(sets)
     r = problem.residuals(sets)
-    return sets[int(np.argmin(np.sum(r**2, axis=1)))]
+    J = (r[1:5] - r[0]).T / REL_STEP
+    norms = np.linalg.norm(J, axis=0)
+    seen = norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
+    chi = np.sum(r[5:] ** 2, axis=1)
+    return sets[5 + int(np.argmin(chi))], norms, seen
 
 
 def _jac_log(problem, theta, idx):
@@ -373,13 +386,6 @@ def _jac_log(problem, theta, idx):
     sets = [theta] + [theta * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0) for j in idx]
     r = problem.residuals(np.array(sets))
     return r[0], (r[1:] - r[0]).T / REL_STEP
-
-
-def sensitivities(problem, theta):
-    """Column norms of d r / d ln(theta) (noise SD per 100 % change) and which are non-zero."""
-    _, J = _jac_log(problem, theta, range(4))
-    norms = np.linalg.norm(J, axis=0)
-    return norms, norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
 
 
 def fit(problem, theta0, vary, bounds, max_nfev=40):
@@ -464,7 +470,7 @@ def _log_gradients(theta, idx):
     return G[:, idx]
 
 
-def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, n_iter=4):
+def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, n_iter=3):
     """Refit the free parameters of every profile problem (q, value) at once (batched
     Levenberg-Marquardt in ln theta), started on the Wald ellipsoid's conditional optimum
     ln theta_hat + cov G_q^T / (G_q cov G_q^T) * ln(value / q_hat).  Returns chi^2 per
@@ -601,16 +607,15 @@ def analyse(ds, points, r_squared_min):
         period = 2 * np.pi * np.sqrt(np.max([r.load for r in runs]) / theta0[2])
         T = (5.0 * period, max(20.0 * theta0[0] / theta0[2], 5.0 * period))
     problem = Problem(runs, mode, T)
-    sens, seen = sensitivities(problem, theta0)
+    start, sens, seen = start_and_sensitivities(problem, theta0, bounds)
     vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
-    start = _grid_start(problem, theta0, vary, bounds)
     res = fit(problem, start, vary, bounds)
-    n, p = problem.n_obs, len(res["idx"])
+    n, p = problem.n_obs, len(res["idx"]) + problem.n_nuisance
     redchi = res["chisqr"] / max(n - p, 1)
     data = problem.data_vector()
     pred, sig = problem.predict(res["estimate"])
     w = 1.0 / sig[0] ** 2
-    ss_res = float(np.sum(w * (pred[0] - data) ** 2))
+    ss_res = res["chisqr"]  # weighted, with the y2 offsets profiled out
     ss_tot = float(np.sum(w * (data - np.average(data, weights=w)) ** 2))
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
     noise_known = not (mode == "qrf" and len(runs) and runs[0].channels["velocity_m_s"][1]
@@ -633,7 +638,7 @@ def analyse(ds, points, r_squared_min):
                            "model does not describe these data")
     trusted = not reasons
     qv = quantity_values(res["estimate"])[0]
-    rms = float(np.sqrt(np.mean((pred[0] - data) ** 2)))
+    rms = float(np.sqrt(np.mean((res["r"] * sig[0]) ** 2)))
     rows = []
     for q, name in enumerate(QUANTITIES):
         lo, hi, status = cis[q]
@@ -700,7 +705,8 @@ def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s
     """Sensor-like QR_M recordings of the model itself with known theta = (D, R, k, F).
 
     The full protocol (3 s isometric pre-phase from a slack SE, protocols.simulate_qrm),
-    sampled at ``dt_s``; y2 quantised to ``y2_step_m`` (a linear encoder), F_CE plus Gaussian
+    sampled at ``dt_s``; y2 quantised to ``y2_step_m`` (a linear encoder whose zero lies at a
+    random fraction of a step, so the quantisation errors differ between seeds), F_CE plus Gaussian
     noise of ``force_noise_N`` from ``rng`` (a load cell).  Returns {mass_kg: DataFrame
     time_s, y2_m, force_N}.
     """
@@ -718,7 +724,8 @@ def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s
     for i, m in enumerate(masses_kg):
         y = res.samples_y[i, keep]
         _, y2 = model.lengths_m(y, k, L_SE0_M)
-        y2q = np.round(y2 / y2_step_m) * y2_step_m
+        zero = y2_step_m * rng.uniform()  # the encoder's zero: arbitrary within a step
+        y2q = np.round((y2 + zero) / y2_step_m) * y2_step_m
         Fn = model.se_force_exact_N(y) + force_noise_N * rng.standard_normal(y.shape[0])
         out[float(m)] = pd.DataFrame({"time_s": np.round(t[keep], 9), "y2_m": y2q,
                                       "force_N": Fn})
