@@ -94,7 +94,8 @@ def test_profile_intervals_cover_at_the_nominal_rate():
         bounds = S.bounds_of(theta, theta[3])
         res = S.fit(problem, start, [True, True, True, False], bounds)
         redchi = res["chisqr"] / (problem.n_obs - 3 - problem.n_nuisance)
-        cis, _ = S.profile_intervals(problem, res, bounds, redchi)
+        cis, _ = S.profile_intervals(problem, res, bounds,
+                                     redchi * S.correlation_factor(problem, res["r"]))
         est = S.quantity_values(res["estimate"])[0]
         for q, name in enumerate(S.QUANTITIES):
             if name in hits:

@@ -228,7 +228,7 @@ class Problem:
                                      np.linspace(0.0, t_end_s, 1001))
             self._branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
-        parts, self._offsets, n = [], [], 0
+        parts, self._offsets, self.slices, n = [], [], [], 0
         for i, r in enumerate(runs):
             for name, (x, sd) in r.channels.items():
                 if mode in ("plane", "qrf") and name == "force_N":
@@ -237,6 +237,7 @@ class Problem:
                 parts.append(np.full(x.size, sd))
                 if name == "dy2_m":
                     self._offsets.append(slice(n, n + x.size))
+                self.slices.append(slice(n, n + x.size))
                 n += x.size
         self.sigma = np.concatenate(parts)
         self.n_obs = self.sigma.size
@@ -420,11 +421,35 @@ def fit(problem, theta0, vary, bounds, max_nfev=40):
     def jac(p):
         return evaluate(p)[1]
 
-    out = lmfit.minimize(resid, params, method="least_squares", jac=jac, max_nfev=max_nfev)
+    out = lmfit.minimize(resid, params, method="least_squares", jac=jac, max_nfev=max_nfev,
+                         x_scale="jac")
     est = theta_of(out.params)
     r, J = evaluate(out.params)
     return {"estimate": est, "idx": idx, "r": r, "J_log": J * est[idx], "chisqr": float(r @ r),
             "success": bool(out.success), "nfev": int(out.nfev)}
+
+
+def correlation_factor(problem, r, max_lag=20):
+    """Variance inflation of correlated residuals: per run and channel the long-run variance
+    ratio 1 + 2 sum_k (1 - k/(L+1)) rho_k (Bartlett weights, L = ``max_lag`` samples; Newey and
+    West 1987) of the weighted residuals in sample order, at least 1; averaged over channels
+    weighted by their sample counts.  Quantised slow phases and filtered sensors have
+    correlated errors; the intervals are widened by sqrt(factor)."""
+    if problem.mode == "qrf":
+        return 1.0
+    num, den = 0.0, 0
+    for sl in problem.slices:
+        e = r[sl] - r[sl].mean()
+        n = e.size
+        c0 = float(e @ e)
+        L = min(max_lag, n - 2)
+        if c0 <= 0 or L < 1:
+            continue
+        rho = np.array([float(e[:-k] @ e[k:]) / c0 for k in range(1, L + 1)])
+        f = 1.0 + 2.0 * float(np.sum((1.0 - np.arange(1, L + 1) / (L + 1)) * rho))
+        num += n * max(f, 1.0)
+        den += n
+    return num / den if den else 1.0
 
 
 # --- profile likelihood ---------------------------------------------------------------------
@@ -625,13 +650,14 @@ def analyse(ds, points, r_squared_min):
     vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
     quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
     reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
+    corr = correlation_factor(problem, res["r"])
     if not noise_known:
         reasons.append("no independent noise estimate (QR_F without repeats): reduced chi^2 "
                        "cannot test the model")
         cis, se_ln = profile_intervals(problem, res, bounds, redchi)
         redchi_reported = np.nan
     else:
-        cis, se_ln = profile_intervals(problem, res, bounds, max(redchi, 1e-300))
+        cis, se_ln = profile_intervals(problem, res, bounds, max(redchi, 1e-300) * corr)
         redchi_reported = redchi
         if not redchi <= REDCHI_MAX:
             reasons.append(f"reduced chi^2 = {redchi:.3g} > {REDCHI_MAX:g}: the AE-PDE-SE "
@@ -663,6 +689,7 @@ def analyse(ds, points, r_squared_min):
             "fit_value": float(qv[q]),
             "redchi": float(redchi_reported),
             "residual_rms_weighted": float(np.sqrt(res["chisqr"] / n)),
+            "noise_correlation_factor": float(corr),
             "residual_rms": rms,
             "r_squared": float(r2),
             "n_points": int(n),
