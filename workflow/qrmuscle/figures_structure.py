@@ -24,13 +24,25 @@ def _fmt(x, unit=""):
     return "n.d." if not np.isfinite(x) else f"{x:.4g}{unit}"
 
 
-def _ci(lo, hi, est):
+def _digits(lo, hi, est):
+    w = max(abs(hi - lo) / abs(est), 1e-12)
+    return int(min(10, max(3, np.ceil(-np.log10(w)) + 2)))
+
+
+def _ci(lo, hi, est, sep="-"):
     """An interval with enough digits to show its width."""
     if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(est)) or est == 0:
         return "n.d."
-    w = max(abs(hi - lo) / abs(est), 1e-12)
-    d = int(min(10, max(3, np.ceil(-np.log10(w)) + 2)))
-    return f"{lo:.{d}g}-{hi:.{d}g}"
+    d = _digits(lo, hi, est)
+    return f"{lo:.{d}g}{sep}{hi:.{d}g}"
+
+
+def _est_ci(r):
+    """'estimate [low, high]' of a structure row with enough digits to show the width."""
+    est, lo, hi = r["estimate"], r["ci_low"], r["ci_high"]
+    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(est)) or est == 0:
+        return "n.d."
+    return f"{est:.{_digits(lo, hi, est)}g} [{_ci(lo, hi, est, ', ')}]"
 
 
 def summary_sentence(name, table, fits, protocol):
@@ -40,9 +52,7 @@ def summary_sentence(name, table, fits, protocol):
     B, A = t.loc["hill_B_m_s"], t.loc["hill_A_N"]
     naive = fits.set_index("dataset").loc[name] if name in set(fits["dataset"]) else None
     s = (f"these {'QR_M' if protocol == 'qrm' else 'QR_F'} data imply an isotonic "
-         f"B of {_fmt(B['estimate'])} m/s (95 % CI {_ci(B['ci_low'], B['ci_high'], B['estimate'])})"
-         " "
-         f"and A of {_fmt(A['estimate'])} N")
+         f"B of {_est_ci(B)} m/s (95 % CI) and A of {_est_ci(A)} N")
     if naive is not None and protocol == "qrm":
         nb = theory.hill_B_m_s(naive["F_max_N"], naive["D_PDE_max_N_s_m"], naive["R_PDE"])
         s += f"; a hyperbola through their peaks would say B = {nb:.3g} m/s"
@@ -129,8 +139,7 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     A, B = t.loc["hill_A_N"], t.loc["hill_B_m_s"]
     ax.plot(-vi, Fi, "-", color=GREEN, lw=2.2,
             label=(r"model-implied isotonic ($\kappa_v = 0$) curve" + "\n"
-                   f"A={_fmt(A['estimate'])} N [{_fmt(A['ci_low'])}, {_fmt(A['ci_high'])}], "
-                   f"B={_fmt(B['estimate'])} m/s [{_fmt(B['ci_low'])}, {_fmt(B['ci_high'])}]"))
+                   f"A = {_est_ci(A)} N,\nB = {_est_ci(B)} m/s"))
     if qrm and t.loc["k_SE_N_m", "determined"]:
         v1, F1 = theory.spring_mass_line(theta[3], theta[2])
         keep = -v1 <= 1.2 * max(vp.max(), 1e-9)
@@ -150,8 +159,7 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
         elif not t.loc[n, "determined"]:
             lines.append(f"{n}: not determined ({t.loc[n, 'undetermined_reason']})")
         else:
-            lines.append(f"{n}: {_fmt(t.loc[n, 'estimate'])} [{_fmt(t.loc[n, 'ci_low'])}, "
-                         f"{_fmt(t.loc[n, 'ci_high'])}]")
+            lines.append(f"{n}: {_est_ci(t.loc[n])}")
     lines.append(f"reduced chi^2 = {_fmt(rc)} (trusted if <= 2)")
     ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
             fontsize=7, family="monospace",

@@ -68,8 +68,9 @@ def noise_sd(x) -> float:
     """Noise standard deviation of a uniformly sampled smooth signal plus white noise.
 
     RMS of x minus its Savitzky-Golay smooth (order 4, 11 samples) over the interior
-    samples (residuals beyond 5 robust SD, i.e. kinks, left out), divided by sqrt(1 - h0) (h0: the filter's centre weight; the residual of a
-    projection has variance sigma^2 (1 - h0)).  Floors: q/sqrt(12) where the channel is
+    samples (residuals beyond 5 robust SD, i.e. kinks, left out), divided by sqrt(1 - h0)
+    (h0: the filter's centre weight; the residual of a projection has variance
+    sigma^2 (1 - h0)).  Floors: q/sqrt(12) where the channel is
     quantised with step q (every change a multiple of its smallest change), and 1e-5 of the
     channel's range.
     """
@@ -733,8 +734,8 @@ def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s
 
     The full protocol (3 s isometric pre-phase from a slack SE, protocols.simulate_qrm),
     sampled at ``dt_s``; y2 quantised to ``y2_step_m`` (a linear encoder whose zero lies at a
-    random fraction of a step, so the quantisation errors differ between seeds), F_CE plus Gaussian
-    noise of ``force_noise_N`` from ``rng`` (a load cell).  Returns {mass_kg: DataFrame
+    random fraction of a step, so the quantisation errors differ between seeds), F_CE plus
+    Gaussian noise of ``force_noise_N`` from ``rng`` (a load cell).  Returns {mass_kg: DataFrame
     time_s, y2_m, force_N}.
     """
     from .protocols import Geometry, Muscle, Solver, simulate_qrm
