@@ -336,7 +336,7 @@ def _model_branch_end(F):
 # --- fitting ------------------------------------------------------------------------------
 
 
-def start_values(ds, runs, points, free_F):
+def start_values(ds, points):
     """Start theta: D, R from the linear Eq. 7 solution on the extracted points (the naive
     hyperbola), k_SE from dataset.yaml or the spring-mass relation v_max = -(F - m g) /
     sqrt(k m) (Eq. A11, median over runs), F_AE,max from dataset.yaml."""
@@ -621,12 +621,12 @@ def analyse(ds, points, r_squared_min):
 
     mode = mode_of(ds)
     runs = observations(ds, points)
-    if mode == "qrf" and not np.isfinite(runs[0].channels["velocity_m_s"][1]):
-        # no repeats: no independent noise estimate; weight 1 mm/s, rescaled below
+    noise_known = not (mode == "qrf" and not np.isfinite(runs[0].channels["velocity_m_s"][1]))
+    if not noise_known:  # QR_F without repeats: equal weights (1 mm/s), scale from the fit
         for r in runs:
             r.channels["velocity_m_s"] = (r.channels["velocity_m_s"][0], 1e-3)
     free_F = bool(getattr(ds, "structure_free_F_max", False))
-    theta0 = start_values(ds, runs, points, free_F)
+    theta0 = start_values(ds, points)
     bounds = bounds_of(theta0, ds.F_max_N)
     T = None
     if mode == "plane":  # model grid: fine over 5 spring-mass periods, coarse to 20 D/k
@@ -644,10 +644,6 @@ def analyse(ds, points, r_squared_min):
     ss_res = res["chisqr"]  # weighted, with the y2 offsets profiled out
     ss_tot = float(np.sum(w * (data - np.average(data, weights=w)) ** 2))
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
-    noise_known = not (mode == "qrf" and len(runs) and runs[0].channels["velocity_m_s"][1]
-                       == 1e-3 and not np.isfinite(_repeat_sd(
-                           points["F_ext_N"].to_numpy(float),
-                           points["velocity_m_s"].to_numpy(float))))
     vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
     quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
     reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
