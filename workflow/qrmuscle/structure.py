@@ -390,7 +390,7 @@ def _jac_log(problem, theta, idx):
     return r[0], (r[1:] - r[0]).T / REL_STEP
 
 
-def fit(problem, theta0, vary, bounds, max_nfev=40):
+def fit(problem, theta0, vary, bounds, max_nfev=25):
     """lmfit least_squares of the varied parameters with the batched Jacobian."""
     import lmfit
 
