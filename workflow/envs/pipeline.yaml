@@ -73,7 +73,6 @@ dependencies:
       - shfmt-py==4.2.0
       - smart_open==7.7.1
       - smmap==5.0.3
-      - sortedcontainers==2.4.0
       - snakefmt==2.1.0
       - snakemake==9.27.1
       - snakemake-executor-plugin-slurm==2.8.0
@@ -85,6 +84,7 @@ dependencies:
       - snakemake-interface-scheduler-plugins==2.0.2
       - snakemake-interface-storage-plugins==4.4.1
       - SQLAlchemy==2.0.59
+      - sortedcontainers==2.4.0
       - sqlmodel==0.0.37
       - tabulate==0.10.0
       - tenacity==9.2.1
