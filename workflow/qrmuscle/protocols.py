@@ -238,12 +238,12 @@ def qrf_load_transient(muscle, F_release_N, F_ext_N, load_bandwidth_Hz, t_s, rto
 
 def qrm_convergence_at(muscle, geometry, solver, mass_kg, t_release_s, horizon_s):
     """QR_M states at a fixed time ``horizon_s`` after release, integrated without the stop
-    event (convergence tolerance 0 never triggers it), so the convergence point is judged at
+    event (``convergence_tol=None``), so the convergence point is judged at
     a time that does not depend on the stop rule.  Returns a dict of arrays: mass_kg, time_s,
     velocity_m_s (dy2/dt), force_N (F_SE, Eq. 16) and the kappa_v = 0 hyperbola's velocity at
     that force with the relative deviation from it (Eq. 7)."""
     res = simulate_qrm(muscle, geometry, solver, mass_kg, t_release_s, horizon_s, [],
-                       convergence_tol=0.0, t_max_s=horizon_s, dt_pre_s=t_release_s)
+                       convergence_tol=None, t_max_s=horizon_s, dt_pre_s=t_release_s)
     F = model.se_force_exact_N(res.state_end)
     v = res.state_end[:, 2]
     v_hyp = hyperbola_velocity_m_s(F, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0)
@@ -326,7 +326,8 @@ def simulate_qrm(
     predicted stiff (``qrm_stiff_lanes``) run on the implicit fallback (SciPy Radau).
     A lane stops once its oscillation about the steady state (F = m g on the kappa_v = 0
     hyperbola) has decayed to ``convergence_tol / 2`` of the steady velocity, which keeps the
-    end point inside ``convergence_tol`` of the hyperbola; ``t_max_s`` is a safety cap.
+    end point inside ``convergence_tol`` of the hyperbola; ``t_max_s`` is a safety cap
+    (``convergence_tol=None``: no convergence stop, every lane runs to ``t_max_s``).
     ``F_load_N`` (per mass, optional) adds a constant force to the weight (mixed loads); the
     steady state is then F = m g + F_load.  The muscle's parameters may be per-lane arrays.
     """
@@ -344,10 +345,12 @@ def simulate_qrm(
         model.qrm_load_N(p), muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0
     ) * np.ones(n)
     t_post = _grid(0.0, t_max_s, dt_out_s, include_end=True)
+    stop = convergence_tol is not None
     ev = Events(
-        fun=_qrm_event_fun(kappa_targets, 0.5 * convergence_tol),
+        # without the stop, the convergence function is shifted by |v_ss| so it has no root
+        fun=_qrm_event_fun(kappa_targets, 0.5 * convergence_tol if stop else -1.0),
         direction=(-1, -1, -1) + (0,) * len(kappa_targets),
-        terminal=(True, False, True) + (False,) * len(kappa_targets),
+        terminal=(True, False, stop) + (False,) * len(kappa_targets),
         on_terminal=_qrm_on_terminal,
     )
     stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver,

@@ -44,10 +44,10 @@ def predicted_steps(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, t_max_s,
     """Explicit Dormand-Prince steps a QR_M condition needs at least (stability bound only):
     the isometric pre-phase (rate k_SE / D_PDE,max near F_max, ``t_release_s`` long) plus the
     run after release until its oscillation has decayed to ``convergence_tol`` (or
-    ``t_max_s``) at the fast rate's stability limit.  ``convergence_tol`` 0 means no
-    convergence stop (a run to the fixed horizon ``t_max_s``)."""
+    ``t_max_s``) at the fast rate's stability limit.  ``convergence_tol`` None (or 0)
+    means no convergence stop (a run to the fixed horizon ``t_max_s``)."""
     fast, slow, _ = eigenrates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, load_N)
-    if convergence_tol > 0:
+    if convergence_tol:
         t_run = np.minimum(t_max_s, np.log(2.0 / convergence_tol) / slow)
     else:
         t_run = np.broadcast_to(np.asarray(t_max_s, dtype=float), np.shape(fast))
