@@ -20,9 +20,12 @@ qrf:
   repeats: 10             # repeats per force on the emulated hardware
 
 qrm:
-  # 24 masses, weights from 3.7 % to 88 % of F_max_N (limit: 13.39 N / 9.81 m/s^2 = 1.365 kg)
-  masses_kg: [0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60,
-              0.65, 0.70, 0.75, 0.80, 0.85, 0.90, 0.95, 1.00, 1.05, 1.10, 1.15, 1.20]
+  # 24 loads m g / F_max_N from 3.7 % to 88 %: the paper's 0.05, 0.10, ..., 1.20 kg for the
+  # 13.39 N rat (m = fraction x F_max_N / g, rounded to 6 significant digits: exactly those)
+  weight_fractions: [0.036631815, 0.07326363, 0.10989544, 0.14652726, 0.18315907, 0.21979089,
+                     0.2564227, 0.29305452, 0.32968633, 0.36631815, 0.40294996, 0.43958178,
+                     0.47621359, 0.51284541, 0.54947722, 0.58610904, 0.62274085, 0.65937267,
+                     0.69600448, 0.7326363, 0.76926811, 0.80589993, 0.84253174, 0.87916355]
   kappa_targets: [0.25, 0.50, 0.75]
   kappa_min_speed_m_s: 1.0e-4   # kappa_v = 1 - v1/v2 is undefined at v2 = 0 (release instant)
   convergence_tolerance: 0.01   # end point within 1 % of the kappa_v = 0 hyperbola
@@ -52,10 +55,14 @@ fit:                      # physical bounds of the free damper parameters in Eq.
 hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2.4)
   seed: 20120211          # one seed for all sensor noise and run-to-run variation
   qrm_repeats: 3          # repeats per mass (QR_F repeats: qrf.repeats)
-  # masses for the rig: its isometric force is F_AE,max less the motor's static friction,
-  # so the heaviest simulated weights would hardly move it (see README)
-  qrm_masses_kg: [0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60,
-                  0.65, 0.70, 0.75, 0.80, 0.85, 0.90, 0.95, 1.00]
+  # loads on the rig (m g / F_max_N; the rat: 0.05 ... 1.00 kg): its isometric force is
+  # F_AE,max less the motor's static friction, so the heaviest simulated weights would hardly
+  # move it (see README)
+  qrm_weight_fractions: [0.036631815, 0.07326363, 0.10989544, 0.14652726, 0.18315907,
+                         0.21979089, 0.2564227, 0.29305452, 0.32968633, 0.36631815, 0.40294996,
+                         0.43958178, 0.47621359, 0.51284541, 0.54947722, 0.58610904,
+                         0.62274085, 0.65937267, 0.69600448, 0.7326363]
+  scale_rig: true         # size hw.rig (the paper's, for 13.39 N) to each muscle (README)
   qrf_record_after_s: 0.6 # recording length after the release command
   qrm_record_after_s: 2.0
   rig:                    # every value with its unit and where it comes from
@@ -93,7 +100,9 @@ extract:                  # how velocities are read off recordings (hardware and
 
 beyond:                   # studies beyond the paper (docs/beyond.md); larger grids: design_full
   manifold:               # quick releases against a mass plus a constant force F_load
-    masses_kg: [0.01, 0.05, 0.2, 1.0, 5.0, 30.0]
+    # masses as inertia numbers m k_SE / D_PDE,max^2 (the rat: 0.01, 0.05, 0.2, 1, 5, 30 kg)
+    inertia_numbers: [0.00016089667, 0.00080448337, 0.0032179335, 0.016089667, 0.080448337,
+                      0.48269002]
     load_fractions: [0.05, 0.2, 0.5, 0.8]  # total load (m g + F_load) / F_max_N; F_load may be < 0
     kappa_family: [0.0, 0.25, 0.5, 0.75, 0.9, 0.95]  # hyperbolas drawn in Fig. 8
     convergence_tolerance: 0.01
@@ -102,7 +111,7 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     seed: 20120213        # noise of the simulated data
     qrf_steps: 6          # QR_F forces evenly in [qrf.force_min_N, F_max_N)
     qrf_repeats: 2
-    qrm_masses_kg: [0.1, 0.3, 0.6, 0.9]
+    qrm_weight_fractions: [0.07326363, 0.21979089, 0.43958178, 0.65937267]  # rat: 0.1 ... 0.9 kg
     qrm_repeats: 2
     qrm_t_max_s: 0.08     # QR_M simulated this long after release (v_max within ~40 ms)
     noise_velocity_m_s: 0.002  # sd of velocity noise (hardware QR_F scatter is ~2 mm/s)
@@ -118,7 +127,7 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     qrf_record_after_s: 0.55
     qrm_record_after_s: 0.3
     qrf_steps: 10         # 10 forces in the default grid (design_full: the paper's 19)
-    qrm_masses_kg: [0.1, 0.3, 0.5, 0.7, 0.9]
+    qrm_weight_fractions: [0.07326363, 0.21979089, 0.36631815, 0.51284541, 0.65937267]
     repeats: 2            # every setting sees the same noise (common random numbers)
     plant_step_s: 0.001   # plant RK4 step at every rate (cheap; design_full: the rig's 0.25 ms)
     factors:
@@ -132,7 +141,8 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     qrf_record_after_s: 0.6
     qrm_record_after_s: 0.5
     qrf_steps: 19
-    qrm_masses_kg: [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95]
+    qrm_weight_fractions: [0.036631815, 0.10989544, 0.18315907, 0.2564227, 0.32968633,
+                           0.40294996, 0.47621359, 0.54947722, 0.62274085, 0.69600448]
     repeats: 3
     plant_step_s: 0.00025
     factors:

@@ -184,8 +184,8 @@ def test_frictionless_fast_rig_reports_the_nominal_damper():
 
 def test_beyond_masses_must_weigh_less_than_F_max():
     cfg = tiny_config()
-    cfg["beyond"]["identifiability"]["qrm_masses_kg"] = [0.1, 1.2]
-    with pytest.raises(ConfigError, match=r"beyond.identifiability.qrm_masses_kg: mass 1.2 kg"):
+    cfg["beyond"]["identifiability"]["qrm_weight_fractions"] = [0.1, 1.2]
+    with pytest.raises(ConfigError, match=r"beyond.identifiability.qrm_weight_fractions.1"):
         check_config(cfg)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from qrmuscle.config import ConfigError, check_config, qrf_forces_N
+from qrmuscle.config import ConfigError, check_config, muscle_masses, qrf_forces_N
 from qrmuscle.reproduction import PAPER_MUSCLE, is_paper_muscle
 
 REPO = Path(__file__).resolve().parents[1]
@@ -45,7 +45,7 @@ def test_reproduction_knows_the_papers_muscle():
 def test_default_mass_sweep_spans_the_valid_range():
     cfg = default_config()
     F = cfg["muscles"]["rat_gastrocnemius"]["F_max_N"]
-    w = [m * 9.81 for m in cfg["qrm"]["masses_kg"]]
+    w = [m * 9.81 for m in muscle_masses(cfg, "rat_gastrocnemius")]
     assert len(w) >= 20 and max(w) < F
     assert min(w) < 0.05 * F and max(w) > 0.85 * F
 
@@ -71,8 +71,10 @@ def test_qrf_forces_are_19_steps_below_F_max():
         (("qrf", "force_min_N"), 13.39, "force_min_N = 13.39 must be below"),
         (("solver", "rtol"), 0.0, "solver.rtol"),
         (("solver", "atol"), -1e-7, "solver.atol"),
-        (("qrm", "masses_kg"), [0.1, 0.0], "qrm.masses_kg.1"),
-        (("qrm", "masses_kg"), [0.1, 1.5], "mass 1.5 kg of muscle 'rat_gastrocnemius'"),
+        (("qrm", "weight_fractions"), [0.1, 0.0], "qrm.weight_fractions.1"),
+        (("qrm", "weight_fractions"), [0.1, 1.0], "qrm.weight_fractions.1"),
+        (("muscles", "rat_gastrocnemius", "masses_kg"), [0.1, 1.5],
+         "mass 1.5 kg of muscle 'rat_gastrocnemius'"),
     ],
 )
 def test_bad_values_are_refused_naming_key_and_bound(path, value, message):

@@ -126,7 +126,9 @@ def test_one_artefact_runs_only_what_it_needs(tmp_path):
     [
         (lambda c: c["muscles"][M].update(F_max_N=-1.0), "F_max_N"),
         (lambda c: c["muscles"][M].update(kappa_v=1.0), "kappa_v"),
-        (lambda c: c["qrm"].update(masses_kg=[0.1, 2.0]), "mass 2.0 kg of muscle 'tiny_muscle'"),
+        (lambda c: c["muscles"][M].update(masses_kg=[0.1, 2.0]),
+         "mass 2.0 kg of muscle 'tiny_muscle'"),
+        (lambda c: c["qrm"].update(weight_fractions=[0.1, 1.0]), "qrm.weight_fractions.1"),
         (lambda c: c["solver"].update(rtol=0.0), "solver.rtol"),
         (lambda c: c["qrf"].update(stpes=3), "did you mean 'qrf.steps'"),
     ],

@@ -121,7 +121,7 @@ def test_finished_run_has_nothing_to_do(run_j2):
 
 
 def test_adding_a_mass_reruns_the_qrm_branch_only(run_j2, tmp_path):
-    jobs = _plan_after_edit(run_j2, lambda c: c["qrm"]["masses_kg"].append(0.6), tmp_path)
+    jobs = _plan_after_edit(run_j2, lambda c: c["qrm"]["weight_fractions"].append(0.6), tmp_path)
     assert "simulate_qrm" in jobs and "extract_qrm" in jobs
     for rule in ("simulate_qrf", "extract_qrf", "emulate_qrf", "emulate_qrm", "derive_parameters"):
         assert rule not in jobs, jobs

@@ -13,7 +13,7 @@ qrf:
   steps: 4
   repeats: 2
 qrm:
-  masses_kg: [0.1, 0.4, 0.8]
+  weight_fractions: [0.0981, 0.3924, 0.7848]  # 0.1, 0.4, 0.8 kg of the 10 N muscle
   t_max_s: 60.0
 output:
   dt_s: 0.001
@@ -21,21 +21,21 @@ output:
 hw:
   seed: 7
   qrm_repeats: 2
-  qrm_masses_kg: [0.1, 0.4]
+  qrm_weight_fractions: [0.0981, 0.3924]  # 0.1, 0.4 kg
   qrm_record_after_s: 1.5
 beyond:
   manifold:
-    masses_kg: [0.02, 1.0, 20.0]
+    inertia_numbers: [0.00069444444, 0.034722222, 0.69444444]  # 0.02, 1, 20 kg (D^2/k = 28.8 kg)
     load_fractions: [0.1, 0.5]
   identifiability:
     qrf_steps: 3
     qrf_repeats: 1
-    qrm_masses_kg: [0.1, 0.4]
+    qrm_weight_fractions: [0.0981, 0.3924]
     qrm_repeats: 1
     max_nfev: 8
   design:
     qrf_steps: 3
-    qrm_masses_kg: [0.1, 0.4, 0.7]
+    qrm_weight_fractions: [0.0981, 0.3924, 0.6867]
     factors:
       control_rate_Hz: [500, 1000]
       motor_coulomb_scale: [0.0, 1.0]

@@ -9,9 +9,22 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .theory import G_M_S2
+from .theory import G_M_S2, derive_pde_parameters
 
 SCHEMA_PATH = Path(__file__).resolve().parents[1] / "schemas" / "config.schema.yaml"
+
+
+# keys that loads relative to the muscle replaced (issue 11), with what to write instead
+RENAMED = {
+    "qrm.masses_kg": "loads are now qrm.weight_fractions (m g / F_max_N), or "
+                     "muscles.<name>.masses_kg for one muscle's absolute masses",
+    "hw.qrm_masses_kg": "loads are now hw.qrm_weight_fractions (m g / F_max_N), or "
+                        "muscles.<name>.hw_masses_kg",
+    "beyond.manifold.masses_kg": "masses are now beyond.manifold.inertia_numbers "
+                                 "(m k_SE / D_PDE_max^2)",
+    **{f"beyond.{d}.qrm_masses_kg": f"loads are now beyond.{d}.qrm_weight_fractions (m g / "
+       "F_max_N)" for d in ("identifiability", "design", "design_full")},
+}
 
 
 class ConfigError(ValueError):
@@ -39,6 +52,8 @@ def unknown_keys(config, schema, prefix="") -> list[str]:
         elif extra is False:
             near = difflib.get_close_matches(str(key), list(props), n=1, cutoff=0.5)
             hint = f"; did you mean '{prefix}{near[0]}'?" if near else ""
+            if where in RENAMED:
+                hint = f"; {RENAMED[where]}"
             valid = ", ".join(sorted(props))
             out.append(f"unknown config key '{where}'{hint} (valid here: {valid})")
     return out
@@ -49,7 +64,8 @@ def _num(x):
 
 
 def cross_field_errors(config) -> list[str]:
-    """Bounds that involve two keys: weights below F_max, force range, muscle names."""
+    """Bounds that involve two keys: weights below F_max, force range, the rig's stability,
+    recording lengths against the muscle's time scales, ordered bounds."""
     errs = []
     qrf = config.get("qrf", {})
     for name, m in config.get("muscles", {}).items():
@@ -61,18 +77,8 @@ def cross_field_errors(config) -> list[str]:
             errs.append(
                 f"qrf.force_min_N = {fmin} must be below muscles.{name}.F_max_N = {F}"
             )
-        key = f"muscles.{name}.masses_kg" if "masses_kg" in m else "qrm.masses_kg"
-        masses = m.get("masses_kg", config.get("qrm", {}).get("masses_kg", []))
-        hw_key = f"muscles.{name}.hw_masses_kg" if "hw_masses_kg" in m else "hw.qrm_masses_kg"
-        hw_masses = m.get("hw_masses_kg", config.get("hw", {}).get("qrm_masses_kg", []))
-        for k, ms in ((key, masses), (hw_key, hw_masses)):
-            for mass in ms or []:
-                if _num(mass) and mass > 0 and mass * G_M_S2 >= F:
-                    errs.append(
-                        f"{k}: mass {mass} kg of muscle '{name}' has weight "
-                        f"{mass * G_M_S2:.6g} N >= F_max_N = {F} (bound: mass < "
-                        f"{F / G_M_S2:.6g} kg)"
-                    )
+        for key, ms in (muscle_load_lists(config, name)):
+            errs += _weight_errors(key, ms, name, F)
     fit = config.get("fit", {})
     for key in ("D_bounds_N_s_m", "R_bounds"):
         b = fit.get(key)
@@ -80,7 +86,17 @@ def cross_field_errors(config) -> list[str]:
             errs.append(f"fit.{key} = {b}: lower bound must be below upper bound")
     errs += _beyond_errors(config)
     errs += _sweep_errors(config)
+    errs += _time_scale_errors(config)
+    errs += _rig_errors(config)
     return errs
+
+
+def _weight_errors(key, masses, name, F_max_N) -> list[str]:
+    """Every weight m g of a load list strictly below F_max (Eq. 15: else the CE never
+    shortens)."""
+    return [f"{key}: mass {mass} kg of muscle '{name}' has weight {mass * G_M_S2:.6g} N "
+            f">= F_max_N = {F_max_N} (bound: mass < {F_max_N / G_M_S2:.6g} kg)"
+            for mass in masses or [] if _num(mass) and mass > 0 and mass * G_M_S2 >= F_max_N]
 
 
 def _sweep_errors(config) -> list[str]:
@@ -99,26 +115,79 @@ def _sweep_errors(config) -> list[str]:
     return errs
 
 
+PLATEAU_TIME_CONSTANTS = 10.0  # isometric pre-phase >= 10 D_PDE,max / k_SE (force e^-10 short)
+STUDY_PLATEAU_TIME_CONSTANTS = 5.0  # the design study's shorter pre-phase (e^-5, 0.7 %)
+
+
+def _config_muscles(config):
+    """(name, F_max, R_PDE, D_PDE_max, k_SE) of every muscle whose constants are valid."""
+    for name, m in config.get("muscles", {}).items():
+        vals = [m.get(k) for k in ("F_max_N", "hill_A_N", "hill_B_m_s", "kappa_v", "k_SE_N_m")]
+        if all(_num(v) for v in vals) and min(vals[:3] + vals[4:]) > 0 and 0 <= vals[3] < 1:
+            R, D = derive_pde_parameters(*vals[:4])
+            yield name, float(vals[0]), R, D, float(vals[4])
+
+
+def _time_scale_errors(config) -> list[str]:
+    """Recording and pre-phase lengths against the read-out windows and the muscle's own
+    time scale tau = D_PDE,max / k_SE (the isometric rise, Eqs. 5, 13, 16)."""
+    errs = []
+    hw, ex, qrf = config.get("hw", {}), config.get("extract", {}), config.get("qrf", {})
+    w, cw, te = ex.get("velocity_window_s"), ex.get("convergence_window_s"), qrf.get("t_eval_s")
+    studies = [("hw", hw)]
+    b = config.get("beyond")
+    if isinstance(b, dict):
+        studies += [(f"beyond.{d}", b[d]) for d in ("design", "design_full")
+                    if isinstance(b.get(d), dict)]
+    for where, sec in studies:
+        rf, rm = sec.get("qrf_record_after_s"), sec.get("qrm_record_after_s")
+        if all(_num(x) for x in (rf, te, w)) and rf < te + w / 2:
+            errs.append(f"{where}.qrf_record_after_s = {rf} s is shorter than qrf.t_eval_s + "
+                        f"extract.velocity_window_s / 2 = {te + w / 2:.6g} s (the velocity at "
+                        f"t_eval needs the filter's half window after it)")
+        if all(_num(x) for x in (rm, cw, w)) and rm < cw + w:
+            errs.append(f"{where}.qrm_record_after_s = {rm} s is shorter than "
+                        f"extract.convergence_window_s + extract.velocity_window_s = "
+                        f"{cw + w:.6g} s")
+    for name, F, R, D, k in _config_muscles(config):
+        tau = D / k
+        for key, t, n in [("t_release_s", config.get("t_release_s"), PLATEAU_TIME_CONSTANTS)] + [
+                (f"{where}.t_release_s", sec.get("t_release_s"), STUDY_PLATEAU_TIME_CONSTANTS)
+                for where, sec in studies[1:]]:
+            if _num(t) and t < n * tau:
+                errs.append(f"{key} = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "
+                            f"{n * tau:.4g} s of muscle '{name}' (D_PDE_max = {D:.6g} N s/m, "
+                            f"k_SE_N_m = {k:g}): its isometric force would not reach its "
+                            f"plateau; raise {key} or k_SE_N_m")
+        tm = config.get("qrm", {}).get("t_max_s")
+        if _num(tm) and tm < PLATEAU_TIME_CONSTANTS * tau:
+            errs.append(f"qrm.t_max_s = {tm} s is shorter than {PLATEAU_TIME_CONSTANTS:g} x "
+                        f"D_PDE_max / k_SE = {PLATEAU_TIME_CONSTANTS * tau:.4g} s of muscle "
+                        f"'{name}': its QR_M runs could not converge; raise qrm.t_max_s")
+    return errs
+
+
+def _rig_errors(config) -> list[str]:
+    """The (sized) emulated rig must run every muscle stably (rig.stability_problems)."""
+    from .rig import Rig, scale_to_muscle, stability_problems
+
+    hw = config.get("hw", {})
+    if not isinstance(hw.get("rig"), dict):
+        return []
+    errs = []
+    base = Rig.from_config(rig_values(hw["rig"]))
+    for name, F, R, D, k in _config_muscles(config):
+        rig = scale_to_muscle(base, F, k, D) if hw.get("scale_rig", True) else base
+        errs += stability_problems(rig, name, R, D, k)
+    return errs
+
+
 def _beyond_errors(config) -> list[str]:
-    """Bounds of the beyond-the-paper studies: weights below every F_max, ordered bounds."""
+    """Bounds of the beyond-the-paper studies: ordered bounds (their weights: cross_field_errors)."""
     errs = []
     b = config.get("beyond")
     if not isinstance(b, dict):
         return errs
-    lists = [("beyond.identifiability.qrm_masses_kg", b.get("identifiability", {}).get(
-        "qrm_masses_kg", []))]
-    lists += [(f"beyond.{d}.qrm_masses_kg", b.get(d, {}).get("qrm_masses_kg", []))
-              for d in ("design", "design_full")]
-    for name, m in config.get("muscles", {}).items():
-        F = m.get("F_max_N")
-        if not _num(F) or F <= 0:
-            continue
-        for key, ms in lists:
-            for mass in ms or []:
-                if _num(mass) and mass > 0 and mass * G_M_S2 >= F:
-                    errs.append(f"{key}: mass {mass} kg of muscle '{name}' has weight "
-                                f"{mass * G_M_S2:.6g} N >= F_max_N = {F} (bound: mass < "
-                                f"{F / G_M_S2:.6g} kg)")
     ident = b.get("identifiability", {})
     for key in ("D_bounds_N_s_m", "R_bounds", "k_SE_bounds_N_m"):
         v = ident.get(key)
@@ -162,16 +231,96 @@ def canonical_order(obj):
     return obj
 
 
+MASS_SIGNIFICANT_DIGITS = 6  # loads from fractions are rounded to this many digits
+
+
+def mass_from_weight_fraction_kg(fraction, F_max_N) -> float:
+    """The mass whose weight is ``fraction`` x F_max: m = f F_max / g (Eq. 15), rounded to
+    MASS_SIGNIFICANT_DIGITS significant digits, so that fractions written with 8 digits give
+    back the paper's masses exactly (0.036631815 x 13.39 N / g -> 0.05 kg)."""
+    return float(f"{fraction * F_max_N / G_M_S2:.{MASS_SIGNIFICANT_DIGITS}g}")
+
+
+def masses_from_fractions_kg(fractions, F_max_N) -> list[float]:
+    return [mass_from_weight_fraction_kg(float(f), F_max_N) for f in fractions]
+
+
+def _muscle_F(config, muscle) -> float:
+    return float(config["muscles"][muscle]["F_max_N"])
+
+
 def muscle_masses(config, muscle) -> list[float]:
-    """QR_M mass sweep of one muscle: its own ``masses_kg`` or the global ``qrm.masses_kg``."""
+    """QR_M mass sweep of one muscle: its own ``masses_kg`` or ``qrm.weight_fractions``
+    (m g / F_max_N) of its F_max_N."""
     m = config["muscles"][muscle]
-    return [float(x) for x in m.get("masses_kg", config["qrm"]["masses_kg"])]
+    if "masses_kg" in m:
+        return [float(x) for x in m["masses_kg"]]
+    return masses_from_fractions_kg(config["qrm"]["weight_fractions"], _muscle_F(config, muscle))
 
 
 def muscle_hw_masses(config, muscle) -> list[float]:
-    """Emulated-rig QR_M masses of one muscle: its ``hw_masses_kg`` or ``hw.qrm_masses_kg``."""
+    """Emulated-rig QR_M masses of one muscle: its ``hw_masses_kg`` or
+    ``hw.qrm_weight_fractions`` of its F_max_N."""
     m = config["muscles"][muscle]
-    return [float(x) for x in m.get("hw_masses_kg", config["hw"]["qrm_masses_kg"])]
+    if "hw_masses_kg" in m:
+        return [float(x) for x in m["hw_masses_kg"]]
+    return masses_from_fractions_kg(config["hw"]["qrm_weight_fractions"],
+                                    _muscle_F(config, muscle))
+
+
+def muscle_pde_parameters(config, muscle) -> tuple[float, float]:
+    """(R_PDE, D_PDE_max_N_s_m) of a config muscle, Eqs. 11-12 (as derive_parameters)."""
+    m = config["muscles"][muscle]
+    return derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], m["kappa_v"])
+
+
+def manifold_masses(config, muscle) -> list[float]:
+    """Masses of the mixed-load study: ``beyond.manifold.inertia_numbers`` mu = m k_SE /
+    D_PDE,max^2 (the squared ratio of the spring-mass time sqrt(m/k_SE) to the damper's
+    relaxation time D_PDE,max/k_SE, which sets kappa_v at v_max), rounded as the weights."""
+    _, D = muscle_pde_parameters(config, muscle)
+    scale_kg = D * D / float(config["muscles"][muscle]["k_SE_N_m"])
+    return [float(f"{float(mu) * scale_kg:.{MASS_SIGNIFICANT_DIGITS}g}")
+            for mu in config["beyond"]["manifold"]["inertia_numbers"]]
+
+
+def study_config(config, muscle, study) -> dict:
+    """A ``beyond.<study>`` section with its loads resolved for one muscle: ``qrm_masses_kg``
+    from ``qrm_weight_fractions`` (identifiability, design, design_full) or ``masses_kg``
+    from ``inertia_numbers`` (manifold); the library sees masses only."""
+    out = dict(config["beyond"][study])
+    if study == "manifold":
+        out["masses_kg"] = manifold_masses(config, muscle)
+    else:
+        out["qrm_masses_kg"] = masses_from_fractions_kg(out["qrm_weight_fractions"],
+                                                        _muscle_F(config, muscle))
+    return dict(sorted(out.items()))
+
+
+def muscle_load_lists(config, name) -> list[tuple[str, list]]:
+    """(key, masses_kg) of every QR_M load list muscle ``name`` uses (for the weight check)."""
+    m = config.get("muscles", {}).get(name, {})
+    F = m.get("F_max_N")
+    out = []
+
+    def frac(key, fr):
+        if isinstance(fr, list) and all(_num(f) for f in fr):
+            out.append((key, masses_from_fractions_kg(fr, F)))
+
+    if "masses_kg" in m:
+        out.append((f"muscles.{name}.masses_kg", m["masses_kg"]))
+    else:
+        frac("qrm.weight_fractions", config.get("qrm", {}).get("weight_fractions"))
+    if "hw_masses_kg" in m:
+        out.append((f"muscles.{name}.hw_masses_kg", m["hw_masses_kg"]))
+    else:
+        frac("hw.qrm_weight_fractions", config.get("hw", {}).get("qrm_weight_fractions"))
+    b = config.get("beyond")
+    if isinstance(b, dict):
+        for d in ("identifiability", "design", "design_full"):
+            if isinstance(b.get(d), dict):
+                frac(f"beyond.{d}.qrm_weight_fractions", b[d].get("qrm_weight_fractions"))
+    return out
 
 
 def rig_values(rig_cfg) -> dict:

@@ -96,6 +96,155 @@ class Rig:
         return self.motor_inertia_kg_m2 / self.r_disk_m**2
 
 
+# The paper's rig was built for its muscle (Sect. 2.4): the 13.39 N rat gastrocnemius with the
+# 2401 N/m spring and D_PDE,max of Eq. 12 (data/paper_constants.yaml).  ``scale_to_muscle``
+# sizes the rig for another muscle by the law below; at this point every factor is exactly 1.
+PAPER_F_MAX_N = 13.39
+PAPER_K_SE_N_m = 2401.0
+PAPER_HILL_A_N, PAPER_HILL_B_m_s = 2.68, 0.0416
+
+# Scaling law (docs/muscle_zoo.md): s = F_max / 13.39 N, sigma = k_SE / 2401 N/m,
+# delta = D_PDE,max / D_paper, lambda = s / sigma (the SE's stretch at F_max, F_max / k_SE).
+RIG_SCALING = {
+    # forces with F_max: friction, the motor's force limit, the load cell's range and noise
+    "motor_coulomb_N": "s", "motor_force_max_N": "s", "carriage_coulomb_N": "s",
+    "loadcell_noise_N": "s", "loadcell_resolution_N": "s",
+    # masses with the loads (weights are fractions of F_max): mass ratios stay the paper's
+    "carriage_mass_kg": "s", "wheel_mass_kg": "s", "motor2_mass_kg": "s",
+    # motor inertia with D_PDE,max: the controller's damping number D dt / (J / r^2) is the
+    # paper rig's for every muscle
+    "motor_inertia_kg_m2": "delta",
+    # stiffness with k_SE: the wire / SE stiffness ratio stays; with the masses ~ s every
+    # natural frequency of the rig keeps its ratio to the muscle's sqrt(k_SE / m)
+    "wire_stiffness_N_m": "sigma",
+    # dampers of spring-mass pairs: constant damping ratio c / (2 sqrt(k m)) ~ sqrt(sigma s)
+    "wire_damping_N_s_m": "sqrt_sigma_s", "se_damping_N_s_m": "sqrt_sigma_s",
+    # viscous losses of the motors relative to the muscle's own damper
+    "motor_viscous_N_s_m": "delta", "motor2_viscous_N_s_m": "delta",
+    # length resolutions with the muscle's length scale F_max / k_SE
+    "linear_encoder_resolution_m": "lambda", "encoder_counts_per_rev": "1/lambda",
+}
+# unchanged: the controller and electronics (control_rate_Hz, velocity_filter_Hz,
+# current_bandwidth_Hz, motor2_bandwidth_Hz, substeps), the magnet's timing, r_disk_m and the
+# dimensionless wheel_friction_coefficient and friction_variation.
+
+
+def paper_D_PDE_max_N_s_m() -> float:
+    """D_PDE,max of the paper's muscle, Eq. 12, computed as derive_parameters does."""
+    from .theory import derive_pde_parameters
+
+    return derive_pde_parameters(PAPER_F_MAX_N, PAPER_HILL_A_N, PAPER_HILL_B_m_s, 0.0)[1]
+
+
+def rig_scale_factors(F_max_N, k_SE_N_m, D_PDE_max_N_s_m) -> dict:
+    """The factors of RIG_SCALING for one muscle (all exactly 1.0 for the paper's)."""
+    s = float(F_max_N) / PAPER_F_MAX_N
+    sigma = float(k_SE_N_m) / PAPER_K_SE_N_m
+    delta = float(D_PDE_max_N_s_m) / paper_D_PDE_max_N_s_m()
+    lam = s / sigma
+    return {"s": s, "sigma": sigma, "delta": delta, "lambda": lam, "1/lambda": 1.0 / lam,
+            "sqrt_sigma_s": float(np.sqrt(sigma * s))}
+
+
+def scale_to_muscle(rig: "Rig", F_max_N, k_SE_N_m, D_PDE_max_N_s_m,
+                    lightest_load_kg=None) -> "Rig":
+    """The rig sized for a muscle by RIG_SCALING (and, given the lightest QR_M load, its RK4
+    substeps by ``plant_substeps``); the paper's muscle gets the rig unchanged, bit for bit:
+    every factor is 1.0 and its 4 substeps already resolve the plant."""
+    from dataclasses import replace
+
+    f = rig_scale_factors(F_max_N, k_SE_N_m, D_PDE_max_N_s_m)
+    kw = {}
+    for name, law in RIG_SCALING.items():
+        v = getattr(rig, name) * f[law]
+        kw[name] = max(1, int(round(v))) if name == "encoder_counts_per_rev" else float(v)
+    out = replace(rig, **kw)
+    if lightest_load_kg is not None:
+        out = replace(out, substeps=plant_substeps(out, k_SE_N_m, lightest_load_kg))
+    return out
+
+
+def controller_loop_radius(rig: "Rig", k_SE_N_m, d_N_s_m, control_rate_Hz=None) -> float:
+    """Spectral radius of the linearised controller-motor loop in the isometric pre-phase.
+
+    The discrete damping criterion of docs/rig_tests.md made exact: the motor's rope mass
+    m1 = J / r^2 on the SE (carriage held), driven through the current lag by the controller's
+    force F_AE + d v_f, v_f the low-passed backward difference of the sampled y1, zero-order
+    hold over dt = 1 / control_rate_Hz.  Stable only if the radius is below 1; d dt / m1 << 1
+    and k_SE dt^2 / m1 << 1 are its two limits.  Quantisation and Coulomb friction left out.
+    """
+    from scipy.linalg import expm
+
+    rate = float(control_rate_Hz or rig.control_rate_Hz)
+    dt = 1.0 / rate
+    m1 = float(rig.motor_mass_kg)
+    c = float(rig.se_damping_N_s_m + rig.motor_viscous_N_s_m)
+    tau = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
+    # continuous plant x = (y1, v1, T) with input u = F_cmd held over the period
+    A = np.array([[0.0, 1.0, 0.0], [-k_SE_N_m / m1, -c / m1, -1.0 / m1], [0.0, 0.0, -1.0 / tau]])
+    b = np.array([0.0, 0.0, 1.0 / tau])
+    M = np.zeros((4, 4))
+    M[:3, :3], M[:3, 3] = A * dt, b * dt
+    E = expm(M)
+    Phi, Gam = E[:3, :3], E[:3, 3]
+    alpha = 1.0 - np.exp(-2.0 * np.pi * rig.velocity_filter_Hz * dt)
+    # z = (y1, v1, T, y1_prev, v_f): per tick v_f' = (1 - a) v_f + a (y1 - y1_prev) / dt,
+    # u = d v_f', plant over dt with u
+    vf_row = np.array([alpha / dt, 0.0, 0.0, -alpha / dt, 1.0 - alpha])
+    Z = np.zeros((5, 5))
+    Z[:3, :3] = Phi
+    Z[:3, :] += np.outer(Gam * d_N_s_m, vf_row)
+    Z[3, 0] = 1.0
+    Z[4, :] = vf_row
+    return float(np.max(np.abs(np.linalg.eigvals(Z))))
+
+
+def plant_fastest_rad_s(rig: "Rig", k_SE_N_m, lightest_load_kg) -> float:
+    """The fastest natural frequency of the plant (rad/s): carriage between SE and wire,
+    carriage and the lightest load through the wire, motor mass on the SE."""
+    m_c, k_w = rig.carriage_mass_kg, rig.wire_stiffness_N_m
+    m3 = lightest_load_kg + rig.wheel_mass_kg
+    return float(max(np.sqrt(k_SE_N_m / rig.motor_mass_kg), np.sqrt((k_SE_N_m + k_w) / m_c),
+                     np.sqrt(k_w * (1.0 / m_c + 1.0 / m3))))
+
+
+RADIUS_MAX = 1.0  # the loop is unstable (a limit cycle of the clipped motor) at radius >= 1
+PLANT_OMEGA_H_MAX = 1.0  # RK4 substep: omega h <= 1 (numerical damping < 0.7 % per substep)
+
+
+def plant_substeps(rig: "Rig", k_SE_N_m, lightest_load_kg) -> int:
+    """RK4 substeps per controller period: the configured number, raised until the fastest
+    plant mode has omega h <= PLANT_OMEGA_H_MAX (the paper's rig: 0.16 at 4 substeps)."""
+    w_dt = plant_fastest_rad_s(rig, k_SE_N_m, lightest_load_kg) / rig.control_rate_Hz
+    return int(max(rig.substeps, np.ceil(w_dt / PLANT_OMEGA_H_MAX)))
+
+
+def _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rate_Hz=None) -> float:
+    """Largest loop radius over the controller's damping range: the floor, R D and D."""
+    d = (0.05 * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m, D_PDE_max_N_s_m)
+    return max(controller_loop_radius(rig, k_SE_N_m, x, rate_Hz) for x in d)
+
+
+def stability_problems(rig: "Rig", muscle_name, R_PDE, D_PDE_max_N_s_m, k_SE_N_m) -> list[str]:
+    """Why this (sized) rig cannot run this muscle stably (empty when it can), naming the
+    values and what to change; checked at parse time (qrmuscle.config)."""
+    rho = _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m)
+    if rho < RADIUS_MAX:
+        return []
+    dt = 1.0 / rig.control_rate_Hz
+    ok = next((rig.control_rate_Hz * 2**i for i in range(1, 9) if _loop_radius_max(
+        rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rig.control_rate_Hz * 2**i) < RADIUS_MAX), None)
+    fix = (f"raise hw.rig.control_rate_Hz to >= {ok:g} Hz" if ok else
+           "no control rate up to 256x the configured one helps")
+    return [f"the emulated rig cannot run muscle '{muscle_name}' stably: its controller loop "
+            f"(discrete damping criterion, docs/rig_tests.md) has spectral radius {rho:.4g} >= "
+            f"{RADIUS_MAX} at dt = {dt:g} s with motor mass at the rope m1 = "
+            f"{rig.motor_mass_kg:.4g} kg: D_PDE_max dt / m1 = "
+            f"{D_PDE_max_N_s_m * dt / rig.motor_mass_kg:.3g}, k_SE dt^2 / m1 = "
+            f"{k_SE_N_m * dt * dt / rig.motor_mass_kg:.3g} (muscles.{muscle_name}.k_SE_N_m = "
+            f"{k_SE_N_m:g}); {fix}, or give this muscle a softer k_SE_N_m"]
+
+
 @dataclass
 class Recording:
     """What the rig records, one row per run and one column per sample."""
@@ -107,6 +256,10 @@ class Recording:
     release_s: np.ndarray  # (n,) when the magnet actually let go (not visible to extraction)
     true_y2_m: np.ndarray  # (n, k) for tests of the sensors only
     true_force_N: np.ndarray  # (n, k)
+    # per controller tick (the last sample commands nothing): the command clipped at 0 or
+    # at motor_force_max_N, and the PDE damping raised to the controller's floor
+    motor_saturated: np.ndarray | None = None  # (n, k) bool
+    damping_at_floor: np.ndarray | None = None  # (n, k) bool
 
 
 def _coulomb_impulse(v, coulomb_N, mass_kg, h):
@@ -181,6 +334,8 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     rec_F = np.empty((n, n_ticks))
     true_y2 = np.empty((n, n_ticks))
     true_F = np.empty((n, n_ticks))
+    sat = np.zeros((n, n_ticks), dtype=bool)
+    floor_hit = np.zeros((n, n_ticks), dtype=bool)
 
     def se_force(y1, v1, y2, v2):
         ext = y2 - y1 - l0
@@ -220,8 +375,12 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
         y1m_prev = y1m
         v_f = v_f + alpha * (v_raw - v_f)
         d = pde_damping_N_s_m(Fm, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)  # Eq. 5
-        d = np.maximum(d, 0.05 * muscle.R_PDE * muscle.D_PDE_max_N_s_m)
-        F_cmd = np.clip(F_AE + d * v_f, 0.0, rig.motor_force_max_N)  # Eqs. 1, 4, 6
+        d_floor = 0.05 * muscle.R_PDE * muscle.D_PDE_max_N_s_m
+        floor_hit[:, i] = d < d_floor
+        d = np.maximum(d, d_floor)
+        F_raw = F_AE + d * v_f
+        F_cmd = np.clip(F_raw, 0.0, rig.motor_force_max_N)  # Eqs. 1, 4, 6
+        sat[:, i] = (F_raw < 0.0) | (F_raw > rig.motor_force_max_N)
         # --- plant over one period: RK4 substeps, lags exact (inputs held, ZOH) ---
         for s in range(rig.substeps):
             ts = t + s * h
@@ -249,7 +408,7 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
             y1, y2, y3 = y1 + (v1n - v1) * h, y2 + (v2n - v2) * h, y3 + (v3n - v3) * h
             v1, v2, v3 = v1n, v2n, v3n
             T, Fe = T_end, Fe_end
-    return Recording(time, rec_y1, rec_y2, rec_F, release, true_y2, true_F)
+    return Recording(time, rec_y1, rec_y2, rec_F, release, true_y2, true_F, sat, floor_hit)
 
 
 def _add(st, ks, f):
@@ -282,7 +441,32 @@ def recording_table(rec: Recording, condition_name, conditions, repeats):
         "y1_m": rec.y1_m.ravel(),
         "y2_m": rec.y2_m.ravel(),
         "force_N": rec.force_N.ravel(),
+        "motor_saturated": rec.motor_saturated.ravel(),
+        "damping_at_floor": rec.damping_at_floor.ravel(),
     }
+
+
+def saturation_per_run(recordings):
+    """Per run_id the controller samples at the motor's force limit (0 or motor_force_max_N)
+    and at the damping floor; zeros for recordings without these columns (external data)."""
+    import pandas as pd
+
+    cols = {"motor_saturated": "n_motor_saturated", "damping_at_floor": "n_damping_floor"}
+    g = recordings.groupby("run_id", sort=True)
+    out = pd.DataFrame(index=pd.Index(sorted(recordings["run_id"].unique()), name="run_id"))
+    for c, name in cols.items():
+        out[name] = (g[c].sum().astype(np.int64) if c in recordings else
+                     np.zeros(len(out), dtype=np.int64))
+    return out
+
+
+def flag_points(points, recordings, force_column):
+    """The hardware points with the saturation counts of their runs and a
+    ``negative_tension`` flag (a force below zero is never a tension; SPEC section 1)."""
+    sat = saturation_per_run(recordings)
+    out = points.join(sat, on="run_id")
+    out["negative_tension"] = out[force_column].to_numpy() < 0.0
+    return out
 
 
 def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed):

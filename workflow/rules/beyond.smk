@@ -34,7 +34,7 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            manifold=config["beyond"]["manifold"],
+            manifold=lambda w: study_config(config, w.muscle, "manifold"),
             t_release_s=config["t_release_s"],
             solver=config["solver"],
             model=config["model"],
@@ -55,7 +55,7 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            identifiability=config["beyond"]["identifiability"],
+            identifiability=lambda w: study_config(config, w.muscle, "identifiability"),
             t_release_s=config["t_release_s"],
             t_eval_s=config["qrf"]["t_eval_s"],
             force_min_N=config["qrf"]["force_min_N"],
@@ -76,8 +76,9 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            study=lambda w: config["beyond"][w.study],
+            study=lambda w: study_config(config, w.muscle, w.study),
             rig=config["hw"]["rig"],
+            scale_rig=config["hw"]["scale_rig"],
             seed=config["hw"]["seed"],
             t_eval_s=config["qrf"]["t_eval_s"],
             force_min_N=config["qrf"]["force_min_N"],

@@ -12,6 +12,7 @@ from qrmuscle.config import (  # noqa: E402
     check_config,
     muscle_hw_masses,
     muscle_masses,
+    study_config,
 )
 
 check_config(config)

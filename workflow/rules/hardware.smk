@@ -15,6 +15,8 @@ rule emulate_qrf:
     params:
         kind="qrf",
         rig=config["hw"]["rig"],
+        scale_rig=config["hw"]["scale_rig"],
+        hw_masses_kg=hw_masses,
         seed=config["hw"]["seed"],
         qrf=subset("qrf", "force_min_N", "steps", "repeats"),
         t_release_s=config["t_release_s"],
@@ -38,8 +40,9 @@ rule emulate_qrm:
     params:
         kind="qrm",
         rig=config["hw"]["rig"],
+        scale_rig=config["hw"]["scale_rig"],
         seed=config["hw"]["seed"],
-        masses_kg=hw_masses,
+        hw_masses_kg=hw_masses,
         repeats=config["hw"]["qrm_repeats"],
         t_release_s=config["t_release_s"],
         record_after_s=config["hw"]["qrm_record_after_s"],

@@ -45,12 +45,13 @@ properties:
   qrm:
     type: object
     additionalProperties: false
-    required: [masses_kg, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s]
+    required: [weight_fractions, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s]
     properties:
-      masses_kg:
+      weight_fractions:
         type: array
+        description: QR_M loads m g / F_max_N of each muscle (muscles.<name>.masses_kg replaces them)
         minItems: 1
-        items: {type: number, exclusiveMinimum: 0}
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       kappa_targets:
         type: array
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
@@ -100,14 +101,16 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seed, qrm_repeats, qrm_masses_kg, qrf_record_after_s, qrm_record_after_s, rig]
+    required: [seed, qrm_repeats, qrm_weight_fractions, scale_rig, qrf_record_after_s, qrm_record_after_s, rig]
     properties:
       seed: {type: integer, minimum: 0}
       qrm_repeats: {type: integer, minimum: 1}
-      qrm_masses_kg:
+      qrm_weight_fractions:
         type: array
+        description: rig QR_M loads m g / F_max_N (muscles.<name>.hw_masses_kg replaces them)
         minItems: 1
-        items: {type: number, exclusiveMinimum: 0}
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      scale_rig: {type: boolean, description: "size hw.rig (the paper's 13.39 N rig) to each muscle by rig.RIG_SCALING"}
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
       qrm_record_after_s: {type: number, exclusiveMinimum: 0}
       rig:
@@ -157,9 +160,13 @@ properties:
       manifold:
         type: object
         additionalProperties: false
-        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance, t_max_s]
+        required: [inertia_numbers, load_fractions, kappa_family, convergence_tolerance, t_max_s]
         properties:
-          masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+          inertia_numbers:
+            type: array
+            minItems: 1
+            description: masses as m k_SE / D_PDE,max^2 of each muscle
+            items: {type: number, exclusiveMinimum: 0}
           load_fractions:
             type: array
             minItems: 1
@@ -173,14 +180,14 @@ properties:
       identifiability:
         type: object
         additionalProperties: false
-        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats, qrm_t_max_s,
+        required: [seed, qrf_steps, qrf_repeats, qrm_weight_fractions, qrm_repeats, qrm_t_max_s,
                    noise_velocity_m_s, noise_time_s, start_factors, D_bounds_N_s_m, R_bounds,
                    k_SE_bounds_N_m, max_nfev, rel_stderr_max]
         properties:
           seed: {type: integer, minimum: 0}
           qrf_steps: {type: integer, minimum: 1}
           qrf_repeats: {type: integer, minimum: 1}
-          qrm_masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+          qrm_weight_fractions: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
           qrm_repeats: {type: integer, minimum: 1}
           qrm_t_max_s: {type: number, exclusiveMinimum: 0}
           noise_velocity_m_s: {type: number, exclusiveMinimum: 0}
@@ -245,14 +252,14 @@ $defs:
   design_study:
     type: object
     additionalProperties: false
-    required: [t_release_s, qrf_record_after_s, qrm_record_after_s, qrf_steps, qrm_masses_kg,
+    required: [t_release_s, qrf_record_after_s, qrm_record_after_s, qrf_steps, qrm_weight_fractions,
                repeats, plant_step_s, factors]
     properties:
       t_release_s: {type: number, exclusiveMinimum: 0}
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
       qrm_record_after_s: {type: number, exclusiveMinimum: 0}
       qrf_steps: {type: integer, minimum: 2}
-      qrm_masses_kg: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0}}
+      qrm_weight_fractions: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
       repeats: {type: integer, minimum: 1}
       plant_step_s: {type: number, exclusiveMinimum: 0}
       factors:

@@ -16,7 +16,7 @@ from qrmuscle import design  # noqa: E402
 from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
 from qrmuscle.config import rig_values  # noqa: E402
 from qrmuscle.pipeline import geometry_from, muscle_from_row  # noqa: E402
-from qrmuscle.rig import Rig  # noqa: E402
+from qrmuscle.rig import Rig, scale_to_muscle  # noqa: E402
 from qrmuscle.smk import prov, setup  # noqa: E402
 
 log = setup(snakemake)
@@ -25,6 +25,8 @@ S = P.study
 par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, P.model["q_AE"])
 rig = Rig.from_config(rig_values(P.rig))
+if P.scale_rig:  # as the hardware rules: the paper's rig sized for this muscle
+    rig = scale_to_muscle(rig, muscle.F_max_N, muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m)
 protocol = {k: S[k] for k in ("t_release_s", "qrf_record_after_s", "qrm_record_after_s",
                               "qrf_steps", "qrm_masses_kg", "repeats", "plant_step_s")}
 protocol.update(t_eval_s=P.t_eval_s, force_min_N=P.force_min_N)

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from qrmuscle.artefacts import read_parquet, write_parquet  # noqa: E402
 from qrmuscle.config import qrf_forces_N, rig_values  # noqa: E402
 from qrmuscle.pipeline import geometry_from, muscle_from_row  # noqa: E402
-from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep  # noqa: E402
+from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep, scale_to_muscle  # noqa: E402
 from qrmuscle.smk import prov, setup  # noqa: E402
 
 log = setup(snakemake)
@@ -23,13 +23,17 @@ par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, P.model["q_AE"])
 geometry = geometry_from(P.model)
 rig = Rig.from_config(rig_values(P.rig))
+if P.scale_rig:  # the paper's rig sized for this muscle (rig.RIG_SCALING; 1.0 for the paper's)
+    rig = scale_to_muscle(rig, muscle.F_max_N, muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m,
+                          min(P.hw_masses_kg))
+    log.info("rig sized for %s: %s", muscle.name, rig)
 if P.kind == "qrf":
     forces = qrf_forces_N(muscle.F_max_N, P.qrf["force_min_N"], P.qrf["steps"])
     table, _ = qrf_sweep(muscle, geometry, rig, forces, P.qrf["repeats"], P.t_release_s,
                          P.record_after_s, P.seed)
     kind = "hw_qrf_recordings"
 else:
-    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(P.masses_kg), P.repeats,
+    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(P.hw_masses_kg), P.repeats,
                          P.t_release_s, P.record_after_s, P.seed)
     kind = "hw_qrm_recordings"
 log.info("%s: %d runs, %d samples", P.kind, int(table["run_id"].max()) + 1, table["run_id"].size)

@@ -15,6 +15,7 @@ from qrmuscle.extract import (  # noqa: E402
     recordings_qrf_points,
     recordings_qrm_points,
 )
+from qrmuscle.rig import flag_points  # noqa: E402
 from qrmuscle.smk import prov, setup  # noqa: E402
 from qrmuscle.theory import hyperbola_residual  # noqa: E402
 
@@ -23,13 +24,15 @@ P = snakemake.params
 rec = read_parquet(snakemake.input.recordings)
 m = snakemake.wildcards.muscle
 if P.kind == "qrf":
-    pts = recordings_qrf_points(rec, P.t_eval_s, P.extract, where=f"{m}: hw QR_F")
+    pts = flag_points(recordings_qrf_points(rec, P.t_eval_s, P.extract, where=f"{m}: hw QR_F"),
+                      rec, "force_N")
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrf_points"))
 else:
-    pts = recordings_qrm_points(rec, P.extract, P.extract["convergence_window_s"],
-                                where=f"{m}: hw QR_M")
+    pts = flag_points(recordings_qrm_points(rec, P.extract, P.extract["convergence_window_s"],
+                                            where=f"{m}: hw QR_M"), rec, "force_at_vmax_N")
     kap = recordings_kappa_points(rec, P.extract, P.kappa_targets, P.kappa_min_speed_m_s,
                                   where=f"{m}: hw QR_M")
+    kap["negative_tension"] = kap["force_N"].to_numpy() < 0.0
     par = read_parquet(snakemake.input.parameters).iloc[0]
     # scatter of the rig's iso-points about the hyperbola Eq. 7 predicts for their kappa_v
     kap["hyperbola_residual"] = hyperbola_residual(
@@ -41,4 +44,8 @@ else:
                  g["hyperbola_residual"].abs().quantile(0.9))
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrm_points"))
     write_parquet(snakemake.output.kappa_points, kap, prov(snakemake, "hw_kappa_points"))
-log.info("%d points", len(pts))
+log.info("%d points; runs with the motor at its force limit: %d (%d samples), at the damping "
+         "floor: %d (%d samples); points with negative tension (flagged): %d", len(pts),
+         (pts["n_motor_saturated"] > 0).sum(), pts["n_motor_saturated"].sum(),
+         (pts["n_damping_floor"] > 0).sum(), pts["n_damping_floor"].sum(),
+         pts["negative_tension"].sum())

@@ -19,6 +19,11 @@ par = read_parquet(snakemake.input.parameters).iloc[0]
 datasets = {
     name: read_parquet(snakemake.input[name]) for name in ("sim_qrf", "sim_qrm", "hw_qrf", "hw_qrm")
 }
+for name, d in datasets.items():  # flagged rows (negative tension) are no operating points
+    if "negative_tension" in d and d["negative_tension"].any():
+        log.info("%s: %d points with negative tension left out of the fits", name,
+                 int(d["negative_tension"].sum()))
+        datasets[name] = d[~d["negative_tension"]].reset_index(drop=True)
 # the hardware datasets get an extra row with F_AE,max free (the rig's isometric force is lower)
 table = fit_table(datasets, par, snakemake.params.fit, free_F_max=("hw_qrf", "hw_qrm"))
 log.info("fits:\n%s", table.to_string())
