@@ -116,7 +116,7 @@ def _sweep_errors(config) -> list[str]:
 
 
 PLATEAU_TIME_CONSTANTS = 10.0  # isometric pre-phase >= 10 D_PDE,max / k_SE (force e^-10 short)
-STUDY_PLATEAU_TIME_CONSTANTS = 5.0  # the design study's shorter pre-phase (e^-5, 0.7 %)
+STUDY_PLATEAU_TIME_CONSTANTS = 4.0  # the design study's shorter pre-phase (e^-4: within 2 %)
 
 
 def _config_muscles(config):
