@@ -448,15 +448,20 @@ def recording_table(rec: Recording, condition_name, conditions, repeats):
 
 def saturation_per_run(recordings):
     """Per run_id the controller samples at the motor's force limit (0 or motor_force_max_N)
-    and at the damping floor; zeros for recordings without these columns (external data)."""
+    and at the damping floor, in the whole run and from the release command on (the pre-phase
+    clips at 0 N while the motor takes up the SE's slack); zeros for recordings without these
+    columns (external data)."""
     import pandas as pd
 
-    cols = {"motor_saturated": "n_motor_saturated", "damping_at_floor": "n_damping_floor"}
-    g = recordings.groupby("run_id", sort=True)
-    out = pd.DataFrame(index=pd.Index(sorted(recordings["run_id"].unique()), name="run_id"))
-    for c, name in cols.items():
-        out[name] = (g[c].sum().astype(np.int64) if c in recordings else
-                     np.zeros(len(out), dtype=np.int64))
+    runs = pd.Index(sorted(recordings["run_id"].unique()), name="run_id")
+    out = pd.DataFrame(index=runs)
+    after = recordings["time_s"].to_numpy() >= 0.0
+    for c, name in (("motor_saturated", "n_motor_saturated"),
+                    ("damping_at_floor", "n_damping_floor")):
+        flag = recordings[c].to_numpy(bool) if c in recordings else np.zeros(after.size, bool)
+        for suffix, sel in (("", flag), ("_after_release", flag & after)):
+            n = pd.Series(sel, index=recordings.index).groupby(recordings["run_id"]).sum()
+            out[name + suffix] = n.reindex(runs, fill_value=0).astype(np.int64).to_numpy()
     return out
 
 

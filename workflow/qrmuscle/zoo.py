@@ -56,8 +56,9 @@ def muscle_row(results: Path, muscle: str) -> dict:
     fits = pd.read_parquet(r / "fits.parquet")
     cpu, wall, jobs = muscle_cpu_s(results, muscle)
     runs = len(hw) + len(hwf)
-    sat = int((hw.get("n_motor_saturated", 0) > 0).sum() + (hwf.get("n_motor_saturated", 0)
-                                                             > 0).sum())
+    col = "n_motor_saturated_after_release"
+    sat = int((hw[col] > 0).sum() + (hwf[col] > 0).sum()) if col in hw else "?"
+    floor = int((hw["n_damping_floor"] > 0).sum() + (hwf["n_damping_floor"] > 0).sum())
     neg = int(hw.get("negative_tension", pd.Series(dtype=bool)).sum()
               + hwf.get("negative_tension", pd.Series(dtype=bool)).sum())
     out = {
@@ -70,7 +71,8 @@ def muscle_row(results: Path, muscle: str) -> dict:
         "kappa_at_vmax": f"{sim['kappa_at_vmax'].min():.3f}–{sim['kappa_at_vmax'].max():.3f}",
     }
     out.update({f"fit {d}": _fit_cell(fits, d) for d in FIT_DATASETS})
-    out["rig runs: saturated / negative tension"] = f"{sat} / {neg} of {runs}"
+    out["rig runs: saturated after release / at damping floor / negative tension"] = (
+        f"{sat} / {floor} / {neg} of {runs}")
     out["CPU s (jobs)"] = f"{cpu:.1f} ({jobs})"
     out["_cpu"], out["_wall"] = cpu, wall
     return out
@@ -89,7 +91,9 @@ def render(rows: list[dict]) -> str:
         return head + "".join("| " + " | ".join(str(r[c]) for c in cols) + " |\n" for r in rows)
 
     first = ["muscle", "F_max_N", "k_SE_N_m", "R_PDE", "D_PDE_max_N_s_m", "masses_kg",
-             "kappa_at_vmax", "rig runs: saturated / negative tension", "CPU s (jobs)"]
+             "kappa_at_vmax",
+             "rig runs: saturated after release / at damping floor / negative tension",
+             "CPU s (jobs)"]
     second = ["muscle"] + [f"fit {d}" for d in FIT_DATASETS]
     cpu = [r["_cpu"] for r in rows]
     cost = (f"Per muscle CPU seconds (sum over its {len(FIT_DATASETS)}-dataset chain, rig and "

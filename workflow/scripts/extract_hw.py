@@ -44,8 +44,9 @@ else:
                  g["hyperbola_residual"].abs().quantile(0.9))
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrm_points"))
     write_parquet(snakemake.output.kappa_points, kap, prov(snakemake, "hw_kappa_points"))
-log.info("%d points; runs with the motor at its force limit: %d (%d samples), at the damping "
-         "floor: %d (%d samples); points with negative tension (flagged): %d", len(pts),
-         (pts["n_motor_saturated"] > 0).sum(), pts["n_motor_saturated"].sum(),
-         (pts["n_damping_floor"] > 0).sum(), pts["n_damping_floor"].sum(),
-         pts["negative_tension"].sum())
+log.info("%d points; runs with the motor at its force limit: %d (%d samples; after release %d "
+         "runs, %d samples), at the damping floor: %d (%d samples); points with negative "
+         "tension (flagged): %d", len(pts), (pts["n_motor_saturated"] > 0).sum(),
+         pts["n_motor_saturated"].sum(), (pts["n_motor_saturated_after_release"] > 0).sum(),
+         pts["n_motor_saturated_after_release"].sum(), (pts["n_damping_floor"] > 0).sum(),
+         pts["n_damping_floor"].sum(), pts["negative_tension"].sum())
