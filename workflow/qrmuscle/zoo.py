@@ -69,6 +69,7 @@ def muscle_row(results: Path, muscle: str) -> dict:
         "D_PDE_max_N_s_m": f"{par['D_PDE_max_N_s_m']:.4g}",
         "masses_kg": f"{sim['mass_kg'].min():.3g}–{sim['mass_kg'].max():.3g}",
         "kappa_at_vmax": f"{sim['kappa_at_vmax'].min():.3f}–{sim['kappa_at_vmax'].max():.3f}",
+        "t_vmax_ms": f"{1e3 * sim['t_vmax_s'].min():.3g}–{1e3 * sim['t_vmax_s'].max():.3g}",
     }
     out.update({f"fit {d}": _fit_cell(fits, d) for d in FIT_DATASETS})
     out["rig runs: saturated after release / at damping floor / negative tension"] = (
@@ -91,7 +92,7 @@ def render(rows: list[dict]) -> str:
         return head + "".join("| " + " | ".join(str(r[c]) for c in cols) + " |\n" for r in rows)
 
     first = ["muscle", "F_max_N", "k_SE_N_m", "R_PDE", "D_PDE_max_N_s_m", "masses_kg",
-             "kappa_at_vmax",
+             "kappa_at_vmax", "t_vmax_ms",
              "rig runs: saturated after release / at damping floor / negative tension",
              "CPU s (jobs)"]
     second = ["muscle"] + [f"fit {d}" for d in FIT_DATASETS]
