@@ -15,6 +15,8 @@ t_release_s: 3.0          # isometric pre-phase before the electromagnet release
 
 qrf:
   force_min_N: 0.2        # forces: `steps` values evenly spaced in [force_min_N, F_max_N)
+  force_min_fraction: 0.01493652  # ... with force_min_N = this x F_max_N (6 digits: 0.2 N for
+                                  # the rat); null: force_min_N for every muscle
   steps: 19
   t_eval_s: 0.5           # velocity read 0.5 s after release
   repeats: 10             # repeats per force on the emulated hardware

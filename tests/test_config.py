@@ -12,6 +12,7 @@ from pipeline_helpers import make_workdir, snakemake
 from qrmuscle.config import (
     ConfigError,
     check_config,
+    muscle_force_min_N,
     muscle_hw_masses,
     muscle_masses,
     muscle_pde_parameters,
@@ -25,6 +26,7 @@ from qrmuscle.rig import (
     PAPER_HILL_B_m_s,
     PAPER_K_SE_N_m,
     Rig,
+    controller_loop_radius,
     paper_D_PDE_max_N_s_m,
     scale_to_muscle,
 )
@@ -89,7 +91,7 @@ def test_qrf_forces_are_19_steps_below_F_max():
         (("muscles", "rat_gastrocnemius", "k_SE_N_m"), 0.0, "k_SE_N_m"),
         (("qrf", "steps"), 0, "qrf.steps"),
         (("qrf", "repeats"), 2.5, "qrf.repeats"),
-        (("qrf", "force_min_N"), 13.39, "force_min_N = 13.39 must be below"),
+        (("qrf", "force_min_fraction"), 1.0, "qrf.force_min_fraction"),
         (("solver", "rtol"), 0.0, "solver.rtol"),
         (("solver", "atol"), -1e-7, "solver.atol"),
         (("qrm", "weight_fractions"), [0.1, 0.0], "qrm.weight_fractions.1"),
@@ -107,6 +109,24 @@ def test_bad_values_are_refused_naming_key_and_bound(path, value, message):
     with pytest.raises(ConfigError) as e:
         check_config(cfg)
     assert message in str(e.value)
+
+
+def test_absolute_force_min_is_checked_when_no_fraction_is_set():
+    cfg = default_config()
+    cfg["qrf"]["force_min_fraction"] = None
+    check_config(cfg)
+    cfg["qrf"]["force_min_N"] = 13.39
+    with pytest.raises(ConfigError, match="force_min_N = 13.39 must be below"):
+        check_config(cfg)
+
+
+def test_qrf_forces_scale_with_the_muscle_and_are_the_papers_for_the_rat():
+    cfg = default_config()
+    assert muscle_force_min_N(cfg, "rat_gastrocnemius") == 0.2
+    cfg["muscles"]["mouse"] = dict(cfg["muscles"]["rat_gastrocnemius"], F_max_N=0.4)
+    assert muscle_force_min_N(cfg, "mouse") == pytest.approx(0.2 * 0.4 / 13.39, rel=1e-6)
+    cfg["qrf"]["force_min_fraction"] = None
+    assert muscle_force_min_N(cfg, "mouse") == 0.2
 
 
 def test_bad_muscle_name_is_refused():
@@ -286,3 +306,20 @@ def test_loop_radius_predicts_the_emulators_stability():
         out[k] = (rho, late.std(), rec.motor_saturated[0, -500:].sum())
     assert out[2401.0][0] < 1.0 and out[2401.0][1] < 0.01 * 13.39 and out[2401.0][2] == 0
     assert out[1e6][0] > 1.0 and out[1e6][1] > 0.1 * 13.39 and out[1e6][2] > 0
+
+
+def test_muscle_zoo_is_valid_and_spans_mouse_to_human():
+    """config/muscles_zoo.yaml merged into the default: accepted as it is (no hand-written
+    lists), at least six muscles besides the rat, F_max over four decades, every one with the
+    sized rig's controller loop stable."""
+    cfg = default_config()
+    zoo = yaml.safe_load((REPO / "config" / "muscles_zoo.yaml").read_text())
+    cfg["muscles"].update(zoo["muscles"])
+    check_config(cfg)
+    F = [m["F_max_N"] for m in zoo["muscles"].values()]
+    assert len(zoo["muscles"]) >= 6 and max(F) / min(F) > 1e4
+    rig = Rig.from_config(rig_values(cfg["hw"]["rig"]))
+    for name, m in zoo["muscles"].items():
+        R, D = muscle_pde_parameters(cfg, name)
+        sized = scale_to_muscle(rig, m["F_max_N"], m["k_SE_N_m"], D)
+        assert controller_loop_radius(sized, m["k_SE_N_m"], D) < 1.0

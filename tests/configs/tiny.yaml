@@ -10,6 +10,7 @@ muscles:
 t_release_s: 2.0
 qrf:
   force_min_N: 0.5
+  force_min_fraction: null  # the tests use the absolute force_min_N
   steps: 4
   repeats: 2
 qrm:

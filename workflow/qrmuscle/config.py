@@ -73,6 +73,8 @@ def cross_field_errors(config) -> list[str]:
         if not _num(F) or F <= 0:
             continue
         fmin = qrf.get("force_min_N")
+        if _num(qrf.get("force_min_fraction")):
+            fmin = None  # a fraction in (0, 1) of F_max (schema)
         if _num(fmin) and fmin >= F:
             errs.append(
                 f"qrf.force_min_N = {fmin} must be below muscles.{name}.F_max_N = {F}"
@@ -266,6 +268,25 @@ def muscle_hw_masses(config, muscle) -> list[float]:
         return [float(x) for x in m["hw_masses_kg"]]
     return masses_from_fractions_kg(config["hw"]["qrm_weight_fractions"],
                                     _muscle_F(config, muscle))
+
+
+def muscle_force_min_N(config, muscle) -> float:
+    """Lowest QR_F force of one muscle: ``qrf.force_min_fraction`` x F_max_N (rounded as the
+    masses: the fraction 0.01493652 gives the paper's 0.2 N for the rat exactly) when that key
+    is set, else the absolute ``qrf.force_min_N``."""
+    q = config["qrf"]
+    if q.get("force_min_fraction") is None:
+        return float(q["force_min_N"])
+    F = _muscle_F(config, muscle)
+    return float(f"{float(q['force_min_fraction']) * F:.{MASS_SIGNIFICANT_DIGITS}g}")
+
+
+def muscle_qrf(config, muscle, *keys) -> dict:
+    """The ``qrf`` keys a rule needs, ``force_min_N`` resolved for the muscle."""
+    out = {k: config["qrf"][k] for k in keys}
+    if "force_min_N" in out:
+        out["force_min_N"] = muscle_force_min_N(config, muscle)
+    return out
 
 
 def muscle_pde_parameters(config, muscle) -> tuple[float, float]:

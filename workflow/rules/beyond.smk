@@ -58,7 +58,7 @@ if "beyond" in config:
             identifiability=lambda w: study_config(config, w.muscle, "identifiability"),
             t_release_s=config["t_release_s"],
             t_eval_s=config["qrf"]["t_eval_s"],
-            force_min_N=config["qrf"]["force_min_N"],
+            force_min_N=lambda w: muscle_force_min_N(config, w.muscle),
             solver=config["solver"],
             model=config["model"],
         script:
@@ -81,7 +81,7 @@ if "beyond" in config:
             scale_rig=config["hw"]["scale_rig"],
             seed=config["hw"]["seed"],
             t_eval_s=config["qrf"]["t_eval_s"],
-            force_min_N=config["qrf"]["force_min_N"],
+            force_min_N=lambda w: muscle_force_min_N(config, w.muscle),
             extract=config["extract"],
             fit=config["fit"],
             model=config["model"],

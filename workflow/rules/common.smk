@@ -10,8 +10,10 @@ sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
 from qrmuscle.config import (  # noqa: E402
     canonical_order,
     check_config,
+    muscle_force_min_N,
     muscle_hw_masses,
     muscle_masses,
+    muscle_qrf,
     study_config,
 )
 

@@ -18,7 +18,7 @@ rule emulate_qrf:
         scale_rig=config["hw"]["scale_rig"],
         hw_masses_kg=hw_masses,
         seed=config["hw"]["seed"],
-        qrf=subset("qrf", "force_min_N", "steps", "repeats"),
+        qrf=lambda w: muscle_qrf(config, w.muscle, "force_min_N", "steps", "repeats"),
         t_release_s=config["t_release_s"],
         record_after_s=config["hw"]["qrf_record_after_s"],
         model=config["model"],

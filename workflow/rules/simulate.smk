@@ -11,7 +11,7 @@ rule simulate_qrf:
         ENV
     params:
         t_release_s=config["t_release_s"],
-        qrf=subset("qrf", "force_min_N", "steps", "t_eval_s"),
+        qrf=lambda w: muscle_qrf(config, w.muscle, "force_min_N", "steps", "t_eval_s"),
         solver=config["solver"],
         model=config["model"],
         output=config["output"],

@@ -39,6 +39,7 @@ properties:
     required: [force_min_N, steps, t_eval_s, repeats]
     properties:
       force_min_N: {type: number, exclusiveMinimum: 0}
+      force_min_fraction: {type: [number, "null"], exclusiveMinimum: 0, exclusiveMaximum: 1, description: "optional: lowest QR_F force as a fraction of each muscle's F_max_N (replaces force_min_N)"}
       steps: {type: integer, minimum: 1}
       t_eval_s: {type: number, exclusiveMinimum: 0, description: "velocity read-out after release (s)"}
       repeats: {type: integer, minimum: 1, description: "repeats per force (emulated hardware)"}
