@@ -92,7 +92,15 @@ def test_full_run_numbers_are_the_physics(finished):
     assert rec["run_id"].nunique() == cfg["qrf"]["steps"] * cfg["qrf"]["repeats"]
     one = rec[rec["run_id"] == 0]
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
-    q2 = cfg["hw"]["rig"]["linear_encoder_resolution_m"]["value"]
+    # the rig sized to the tiny muscle (hw.scale_rig): its linear encoder's step scales with
+    # the muscle's length scale F_max / k_SE
+    from qrmuscle.config import rig_values
+    from qrmuscle.rig import Rig, scale_to_muscle
+
+    sized = scale_to_muscle(Rig.from_config(rig_values(cfg["hw"]["rig"])), F,
+                            cfg["muscles"][M]["k_SE_N_m"], par["D_PDE_max_N_s_m"])
+    q2 = sized.linear_encoder_resolution_m
+    assert q2 == pytest.approx(5e-6 * (F / 13.39) / (cfg["muscles"][M]["k_SE_N_m"] / 2401.0))
     np.testing.assert_allclose(one["y2_m"] / q2, np.round(one["y2_m"] / q2), atol=1e-6)
 
 
