@@ -30,11 +30,11 @@ SCHEMA_VERSIONS = {
     "sim_qrm_events": 1,
     "sim_qrm_points": 1,
     "sim_kappa_points": 1,
-    "hw_qrf_recordings": 1,
-    "hw_qrm_recordings": 1,
-    "hw_qrf_points": 1,
-    "hw_qrm_points": 1,
-    "hw_kappa_points": 2,  # 2: hyperbola_residual column
+    "hw_qrf_recordings": 2,  # 2: motor_saturated, damping_at_floor columns
+    "hw_qrm_recordings": 2,  # 2: motor_saturated, damping_at_floor columns
+    "hw_qrf_points": 2,  # 2: saturation counts, negative_tension
+    "hw_qrm_points": 2,  # 2: saturation counts, negative_tension
+    "hw_kappa_points": 3,  # 2: hyperbola_residual column; 3: negative_tension
     "calibration": 1,
     "fits": 1,
     "reproduction": 2,  # 2: paper_muscle column
