@@ -97,9 +97,9 @@ def render(rows: list[dict]) -> str:
              "CPU s (jobs)"]
     second = ["muscle"] + [f"fit {d}" for d in FIT_DATASETS]
     cpu = [r["_cpu"] for r in rows]
-    cost = (f"Per muscle CPU seconds (sum over its {len(FIT_DATASETS)}-dataset chain, rig and "
-            f"studies): median {pd.Series(cpu).median():.1f} s, range {min(cpu):.1f}–"
-            f"{max(cpu):.1f} s; total {sum(cpu):.1f} s for {len(rows)} muscles.\n")
+    cost = (f"Per muscle CPU seconds (its own jobs: model, rig, fits, figures, studies): median "
+            f"{pd.Series(cpu).median():.1f} s, range {min(cpu):.1f}–{max(cpu):.1f} s; total "
+            f"{sum(cpu):.1f} s for {len(rows)} muscles.\n")
     return f"{ZOO_START}\n{table(first)}\n{table(second)}\n{cost}{ZOO_END}"
 
 
