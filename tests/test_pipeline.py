@@ -111,7 +111,15 @@ def test_full_run_numbers_are_the_physics(finished):
     assert sorted(rec["seed"].unique()) == cfg["hw"]["seeds"]
     one = rec[rec["run_id"] == 0]
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
-    q2 = cfg["hw"]["rig"]["linear_encoder_resolution_m"]["value"]
+    # the rig sized to the tiny muscle (hw.scale_rig): its linear encoder's step scales with
+    # the muscle's length scale F_max / k_SE
+    from qrmuscle.config import rig_values
+    from qrmuscle.rig import Rig, scale_to_muscle
+
+    sized = scale_to_muscle(Rig.from_config(rig_values(cfg["hw"]["rig"])), F,
+                            cfg["muscles"][M]["k_SE_N_m"], par["D_PDE_max_N_s_m"])
+    q2 = sized.linear_encoder_resolution_m
+    assert q2 == pytest.approx(5e-6 * (F / 13.39) / (cfg["muscles"][M]["k_SE_N_m"] / 2401.0))
     np.testing.assert_allclose(one["y2_m"] / q2, np.round(one["y2_m"] / q2), atol=1e-6)
 
 
@@ -145,7 +153,9 @@ def test_one_artefact_runs_only_what_it_needs(tmp_path):
     [
         (lambda c: c["muscles"][M].update(F_max_N=-1.0), "F_max_N"),
         (lambda c: c["muscles"][M].update(kappa_v=1.0), "kappa_v"),
-        (lambda c: c["qrm"].update(masses_kg=[0.1, 2.0]), "mass 2.0 kg of muscle 'tiny_muscle'"),
+        (lambda c: c["muscles"][M].update(masses_kg=[0.1, 2.0]),
+         "mass 2.0 kg of muscle 'tiny_muscle'"),
+        (lambda c: c["qrm"].update(weight_fractions=[0.1, 1.0]), "qrm.weight_fractions.1"),
         (lambda c: c["solver"].update(rtol=0.0), "solver.rtol"),
         (lambda c: c["qrf"].update(stpes=3), "did you mean 'qrf.steps'"),
     ],

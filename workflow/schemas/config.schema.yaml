@@ -43,19 +43,21 @@ properties:
         exclusiveMinimum: 0
         description: bandwidth of the simulated QR_F load force (first-order lag, Hz)
       force_min_N: {type: number, exclusiveMinimum: 0}
+      force_min_fraction: {type: [number, "null"], exclusiveMinimum: 0, exclusiveMaximum: 1, description: "optional: lowest QR_F force as a fraction of each muscle's F_max_N (replaces force_min_N)"}
       steps: {type: integer, minimum: 1}
       t_eval_s: {type: number, exclusiveMinimum: 0, description: "velocity read-out after release (s)"}
       repeats: {type: integer, minimum: 1, description: "repeats per force (emulated hardware)"}
   qrm:
     type: object
     additionalProperties: false
-    required: [masses_kg, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
+    required: [weight_fractions, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
                convergence_horizon_s]
     properties:
-      masses_kg:
+      weight_fractions:
         type: array
+        description: QR_M loads m g / F_max_N of each muscle (muscles.<name>.masses_kg replaces them)
         minItems: 1
-        items: {type: number, exclusiveMinimum: 0}
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       kappa_targets:
         type: array
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
@@ -113,7 +115,8 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seeds, qrm_repeats, qrm_masses_kg, qrf_record_after_s, qrm_record_after_s, rig]
+    required: [seeds, qrm_repeats, qrm_weight_fractions, scale_rig, qrf_record_after_s,
+               qrm_record_after_s, rig]
     properties:
       seeds:
         type: array
@@ -122,10 +125,12 @@ properties:
         uniqueItems: true
         items: {type: integer, minimum: 0}
       qrm_repeats: {type: integer, minimum: 1}
-      qrm_masses_kg:
+      qrm_weight_fractions:
         type: array
+        description: rig QR_M loads m g / F_max_N (muscles.<name>.hw_masses_kg replaces them)
         minItems: 1
-        items: {type: number, exclusiveMinimum: 0}
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      scale_rig: {type: boolean, description: "size hw.rig (the paper's 13.39 N rig) to each muscle by rig.RIG_SCALING"}
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
       qrm_record_after_s: {type: number, exclusiveMinimum: 0}
       rig:
@@ -189,10 +194,14 @@ properties:
       manifold:
         type: object
         additionalProperties: false
-        required: [masses_kg, load_fractions, kappa_family, convergence_tolerance,
+        required: [inertia_numbers, load_fractions, kappa_family, convergence_tolerance,
                    t_max_time_scales]
         properties:
-          masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+          inertia_numbers:
+            type: array
+            minItems: 1
+            description: masses as m k_SE / D_PDE,max^2 of each muscle
+            items: {type: number, exclusiveMinimum: 0}
           load_fractions:
             type: array
             minItems: 1
@@ -209,14 +218,14 @@ properties:
       identifiability:
         type: object
         additionalProperties: false
-        required: [seed, qrf_steps, qrf_repeats, qrm_masses_kg, qrm_repeats,
+        required: [seed, qrf_steps, qrf_repeats, qrm_weight_fractions, qrm_repeats,
                    qrm_t_max_time_scales, noise_velocity_m_s, noise_time_s, start_factors,
                    bound_factors, max_nfev, rel_stderr_max]
         properties:
           seed: {type: integer, minimum: 0}
           qrf_steps: {type: integer, minimum: 1}
           qrf_repeats: {type: integer, minimum: 1}
-          qrm_masses_kg: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+          qrm_weight_fractions: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
           qrm_repeats: {type: integer, minimum: 1}
           qrm_t_max_time_scales:
             type: number
@@ -284,7 +293,7 @@ $defs:
     type: object
     additionalProperties: false
     required: [t_release_time_scales, qrf_record_after_s, qrm_record_time_scales, qrf_steps,
-               qrm_masses_kg, repeats, plant_step_s, factors]
+               qrm_weight_fractions, repeats, plant_step_s, factors]
     properties:
       t_release_time_scales:
         type: number
@@ -296,7 +305,7 @@ $defs:
         exclusiveMinimum: 0
         description: QR_M recorded this many pi sqrt(m_max / k_SE,min) plus the convergence window
       qrf_steps: {type: integer, minimum: 2}
-      qrm_masses_kg: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0}}
+      qrm_weight_fractions: {type: array, minItems: 2, items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
       repeats: {type: integer, minimum: 1}
       plant_step_s: {type: number, exclusiveMinimum: 0}
       factors:

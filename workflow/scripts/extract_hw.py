@@ -6,6 +6,7 @@ from qrmuscle.extract import (
     recordings_qrf_points,
     recordings_qrm_points,
 )
+from qrmuscle.rig import flag_points
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 from qrmuscle.theory import hyperbola_residual
 
@@ -15,14 +16,17 @@ params = snakemake.params
 rec = read_parquet(snakemake.input.recordings)
 m = snakemake.wildcards.muscle
 if params.kind == "qrf":
-    pts = recordings_qrf_points(rec, params.t_eval_s, params.extract, where=f"{m}: hw QR_F")
+    pts = flag_points(recordings_qrf_points(rec, params.t_eval_s, params.extract,
+                                            where=f"{m}: hw QR_F"), rec, "force_N")
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrf_points"))
 else:
-    pts = recordings_qrm_points(rec, params.extract, params.extract["convergence_window_s"],
-                                where=f"{m}: hw QR_M")
+    pts = flag_points(recordings_qrm_points(rec, params.extract,
+                                            params.extract["convergence_window_s"],
+                                            where=f"{m}: hw QR_M"), rec, "force_at_vmax_N")
     kap = recordings_kappa_points(rec, params.extract, params.kappa_targets,
                                   params.kappa_min_speed_m_s,
                                   where=f"{m}: hw QR_M")
+    kap["negative_tension"] = kap["force_N"].to_numpy() < 0.0
     par = read_parquet(snakemake.input.parameters).iloc[0]
     # scatter of the rig's iso-points about the hyperbola Eq. 7 predicts for their kappa_v
     kap["hyperbola_residual"] = hyperbola_residual(
@@ -34,4 +38,9 @@ else:
                  g["hyperbola_residual"].abs().quantile(0.9))
     write_parquet(snakemake.output.points, pts, prov(snakemake, "hw_qrm_points"))
     write_parquet(snakemake.output.kappa_points, kap, prov(snakemake, "hw_kappa_points"))
-log.info("%d points", len(pts))
+log.info("%d points; runs with the motor at its force limit: %d (%d samples; after release %d "
+         "runs, %d samples), at the damping floor: %d (%d samples); points with negative "
+         "tension (flagged): %d", len(pts), (pts["n_motor_saturated"] > 0).sum(),
+         pts["n_motor_saturated"].sum(), (pts["n_motor_saturated_after_release"] > 0).sum(),
+         pts["n_motor_saturated_after_release"].sum(), (pts["n_damping_floor"] > 0).sum(),
+         pts["n_damping_floor"].sum(), pts["negative_tension"].sum())
