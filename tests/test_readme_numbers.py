@@ -33,7 +33,10 @@ def default_run(tmp_path_factory):
 
 
 def _strip_provenance(text):
-    return re.sub(r"<!-- provenance: .*? -->\n?", "", text, flags=re.S)
+    """The artefact's text without its provenance: the hidden JSON comment and the visible
+    one-line summary (it names the commit, so no document could quote it and stay true)."""
+    text = re.sub(r"<!-- provenance: .*? -->\n?", "", text, flags=re.S)
+    return re.sub(r"^\*Provenance: .*\*\n?", "", text, flags=re.M)
 
 
 def test_readme_reproduction_table_is_the_artefact(default_run):
