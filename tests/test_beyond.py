@@ -11,7 +11,7 @@ import yaml
 from pipeline_helpers import REPO, make_workdir, snakemake, tiny_config
 from qrmuscle import design, identifiability as idf
 from qrmuscle.artefacts import read_parquet, read_provenance
-from qrmuscle.config import ConfigError, check_config, rig_values
+from qrmuscle.config import study_config, ConfigError, check_config, rig_values
 from qrmuscle.manifold import ManifoldError, load_grid, simulate_manifold
 from qrmuscle.protocols import Geometry, Muscle, Solver, simulate_qrm
 from qrmuscle.rig import Rig
@@ -265,7 +265,7 @@ def test_design_times_follow_the_muscle():
     """The rat's release and QR_M recording come out as the former fixed values; a stiffer SE
     releases earlier (its isometric rise is faster)."""
     cfg = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
-    S = cfg["beyond"]["design"]
+    S = study_config(cfg, "rat_gastrocnemius", "design")  # loads resolved to kg, as the rule
     w = cfg["extract"]["convergence_window_s"]
     t = design.protocol_times(MUSCLE, S, w)
     assert t["t_release_s"] == pytest.approx(1.0, abs=0.01)

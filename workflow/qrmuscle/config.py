@@ -191,11 +191,17 @@ def _time_scale_errors(config) -> list[str]:
             errs.append(f"{where}.qrm_record_after_s = {rm} s is shorter than "
                         f"extract.convergence_window_s + extract.velocity_window_s = "
                         f"{cw + w:.6g} s")
+    for where, sec in studies[1:]:  # the studies release after t_release_time_scales x D/k
+        n = sec.get("t_release_time_scales")
+        if _num(n) and n < STUDY_PLATEAU_TIME_CONSTANTS:
+            errs.append(f"{where}.t_release_time_scales = {n} is below "
+                        f"{STUDY_PLATEAU_TIME_CONSTANTS:g}: the release would come before the "
+                        f"isometric force is within 2 % of its plateau (bound: >= "
+                        f"{STUDY_PLATEAU_TIME_CONSTANTS:g} x D_PDE_max / k_SE)")
     for name, F, R, D, k in _config_muscles(config):
         tau = D / k
-        for key, t, n in [("t_release_s", config.get("t_release_s"), PLATEAU_TIME_CONSTANTS)] + [
-                (f"{where}.t_release_s", sec.get("t_release_s"), STUDY_PLATEAU_TIME_CONSTANTS)
-                for where, sec in studies[1:]]:
+        t = config.get("t_release_s")
+        for key, t, n in [("t_release_s", t, PLATEAU_TIME_CONSTANTS)]:
             if _num(t) and t < n * tau:
                 errs.append(f"{key} = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "
                             f"{n * tau:.4g} s of muscle '{name}' (D_PDE_max = {D:.6g} N s/m, "
