@@ -90,3 +90,24 @@ def test_calibration_doc_calibrated_values_are_the_config():
         value = float(rig[name]["value"])
         scale = 100.0 if "%" in printed else (1e3 if re.search(r"\bms\b", printed) else 1.0)
         assert float(num) == pytest.approx(value * scale, rel=0.51 * 10 ** (1 - digits)), name
+
+
+@pytest.fixture(scope="module")
+def beyond_run(tmp_path_factory):
+    wd = make_workdir(tmp_path_factory.mktemp("beyond"), default_config())
+    snakemake(wd, "-j2", f"results/{M}/identifiability.parquet",
+              f"results/{M}/manifold/points.parquet",
+              f"results/{M}/design/sensitivity.parquet")
+    return wd / "results" / M
+
+
+def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
+    """Every number of the README's beyond section, rendered from a fresh run's artefacts at
+    its printed precision, stands in the README (a stale or typed number fails)."""
+    from qrmuscle.readme_numbers import beyond_numbers
+
+    text = (REPO / "README.md").read_text()
+    section = text[text.index("## Beyond the paper"):text.index("## Performance")]
+    flat = " ".join(section.split())
+    for name, value in beyond_numbers(beyond_run).items():
+        assert " ".join(value.split()) in flat, f"{name}: README lacks {value!r}"

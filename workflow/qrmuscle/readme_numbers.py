@@ -1,0 +1,61 @@
+"""The numbers the README's "Beyond the paper" section quotes, rendered from the default run's
+artefacts (identifiability, manifold points, design sensitivity) at their printed precision.
+``tests/test_readme_numbers.py`` renders them from a fresh run and checks that the README
+says exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .artefacts import read_parquet
+
+
+def _row(t, data, parameter):
+    r = t[(t["data"] == data) & (t["parameter"] == parameter)]
+    return r.iloc[0]
+
+
+def beyond_numbers(muscle_dir) -> dict[str, str]:
+    """{name: printed text} of every number the README's beyond section quotes."""
+    d = Path(muscle_dir)
+    idf = read_parquet(d / "identifiability.parquet")
+    man = read_parquet(d / "manifold" / "points.parquet")
+    des = read_parquet(d / "design" / "sensitivity.parquet")
+    out = {}
+    ok = man[man["converged"]]
+    out["manifold_kappa"] = (f"{ok['kappa_at_vmax'].min():.1e} to "
+                             f"{ok['kappa_at_vmax'].max():.3f}")
+    out["manifold_residual"] = f"{np.max(np.abs(ok['hyperbola_residual'])):.1e}"
+    D, R = _row(idf, "sim_qrf", "D_PDE_max_N_s_m"), _row(idf, "sim_qrf", "R_PDE")
+    out["sim_qrf"] = (f"D_PDE,max {D['estimate']:.0f} ± {D['stderr']:.0f} N·s/m, "
+                      f"R_PDE {R['estimate']:.3f} ± {R['stderr']:.3f}")
+    out["sim_both"] = ", ".join(
+        f"{lab} {100 * _row(idf, 'sim_both', p)['rel_error']:+.1f} %"
+        for lab, p in (("D", "D_PDE_max_N_s_m"), ("R", "R_PDE"), ("k_SE", "k_SE_N_m")))
+    hq = _row(idf, "hw_qrf", "D_PDE_max_N_s_m")
+    out["hw_qrf"] = f"D {hq['estimate']:.0f} N·s/m ({100 * hq['rel_error']:+.0f} %)"
+    out["untrusted"] = ", ".join(sorted(
+        s for s in idf["data"].unique() if not idf[idf["data"] == s]["trusted"].all()))
+    qf = des[des["dataset"] == "hw_qrf"]
+
+    def dfit(factor, value):
+        return float(qf[(qf["factor"] == factor) & (qf["value"] == value)]["D_fit"].iloc[0])
+
+    out["design_friction"] = " → ".join(
+        f"{dfit('motor_coulomb_scale', v):.0f}" for v in (0.0, 1.0, 2.0))
+    enc = [dfit("encoder_counts_per_rev", v) for v in (2000.0, 20000.0, 200000.0)]
+    out["design_encoder"] = f"{min(enc):.0f}–{max(enc):.0f}"
+    bad = des[~des["trusted"]]
+    out["design_untrusted"] = "; ".join(
+        f"{r.factor} {r.value:g} {r.dataset}: {r.trust_reason}" for r in bad.itertuples())
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
+    for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
+                               "results/rat_gastrocnemius").items():
+        print(f"{k}: {v}")
