@@ -6,6 +6,7 @@ The default-config artefacts are made by the real workflow in a temporary direct
 jobs the two tables need: about half a minute on two idle cores)."""
 
 import re
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -111,3 +112,24 @@ def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
     flat = " ".join(section.split())
     for name, value in beyond_numbers(beyond_run).items():
         assert " ".join(value.split()) in flat, f"{name}: README lacks {value!r}"
+
+
+@pytest.fixture(scope="module")
+def structure_run(tmp_path_factory):
+    wd = make_workdir(tmp_path_factory.mktemp("structure"), default_config())
+    for name in ("example_model_qrm", "example_rig_qrm"):
+        shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
+    snakemake(wd, "-j2", "results/external/example_model_qrm/structure.parquet",
+              "results/external/example_rig_qrm/structure.parquet")
+    return wd / "results" / "external"
+
+
+def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
+    from qrmuscle.readme_numbers import structure_numbers
+
+    nums = structure_numbers(structure_run)
+    readme = " ".join((REPO / "README.md").read_text().split())
+    for key in ("known_summary", "rig_verdict"):
+        assert " ".join(nums[key].split()) in readme, f"README lacks {nums[key]!r}"
+    doc = (REPO / "docs" / "external_data.md").read_text()
+    assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"

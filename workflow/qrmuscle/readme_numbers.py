@@ -1,5 +1,6 @@
-"""The numbers the README's "Beyond the paper" section quotes, rendered from the default run's
-artefacts (identifiability, manifold points, design sensitivity) at their printed precision.
+"""The numbers the README's "Beyond the paper" and "Your own data" sections quote, rendered
+from the default run's artefacts (identifiability, manifold points, design sensitivity, the
+shipped examples' structure tables) at their printed precision.
 ``tests/test_readme_numbers.py`` renders them from a fresh run and checks that the README
 says exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
 """
@@ -55,7 +56,29 @@ def beyond_numbers(muscle_dir) -> dict[str, str]:
     return out
 
 
+def structure_numbers(external_dir) -> dict[str, str]:
+    """The README's structure-fit numbers: the known-answer example's summary sentence (its
+    artefact's provenance ``summary``), the emulated rig example's verdict, and the
+    known-answer row of docs/external_data.md's table (6 significant digits)."""
+    from .artefacts import read_provenance
+
+    d = Path(external_dir)
+    known = d / "example_model_qrm" / "structure.parquet"
+    t = read_parquet(known).set_index("parameter")
+    cells = [f"{t.loc[p, 'estimate']:.6g} [{t.loc[p, 'ci_low']:.6g}, {t.loc[p, 'ci_high']:.6g}]"
+             for p in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "hill_A_N", "hill_B_m_s")]
+    rig = read_parquet(d / "example_rig_qrm" / "structure.parquet")
+    return {
+        "known_summary": read_provenance(known)["summary"],
+        "known_row": " | ".join(cells) + f" | {t['redchi'].iloc[0]:.2f} |",
+        "rig_verdict": (f"not trusted, reduced χ² {rig['redchi'].iloc[0]:.1e}"
+                        if not rig["trusted"].all() else "trusted"),
+    }
+
+
 if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
     for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
                                "results/rat_gastrocnemius").items():
+        print(f"{k}: {v}")
+    for k, v in structure_numbers("results/external").items():
         print(f"{k}: {v}")
