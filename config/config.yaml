@@ -57,7 +57,7 @@ output:                   # sampling of the simulated trajectories (dense output
 fit:                      # physical bounds of the free damper parameters in Eq. 7 fits
   # D from a mouse muscle's ~0.03 N s/m to a human's ~2e7 (Eq. 12 over the issue-11 box): the
   # former [1, 1e5] stopped the human soleus's rig QR_F fit at its upper bound
-  D_bounds_N_s_m: [0.001, 1.0e8]
+  D_bounds_N_s_m: [0.001, 1.0e+8]
   R_bounds: [0.001, 0.999]
   r_squared_min: 0.5      # trusted fits only above this R^2 (and lmfit success, nothing at a
                           # bound, dof >= 1); the paper's weakest hardware fit has 0.80
