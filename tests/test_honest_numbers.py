@@ -153,8 +153,11 @@ def test_peak_thresholds_come_from_the_config():
 
 @pytest.fixture(scope="module")
 def stiff_geared_fits():
-    """The rat with kappa_v = 0.9 and k_SE = 20 kN/m on the calibrated rig, 2 report seeds
-    (reduced sweep: 8 forces x 2 repeats, 5 masses, 1 s pre-phase)."""
+    """The rat with kappa_v = 0.9 and k_SE = 20 kN/m on the calibrated rig as it is, NOT sized
+    to the muscle (its controller loop is then unstable: spectral radius 1.62), 2 report seeds
+    (reduced sweep: 8 forces x 2 repeats, 5 masses, 1 s pre-phase).  The pipeline refuses this
+    combination at parse time (hw.scale_rig false) or sizes the rig (default; then the fits are
+    trusted); the library is called directly here to check how junk recordings are flagged."""
     cfg = default_config()
     mc = dict(cfg["muscles"]["rat_gastrocnemius"], kappa_v=0.9, k_SE_N_m=20000.0)
     par = parameters_row("stiff_geared", mc)
