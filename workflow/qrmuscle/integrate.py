@@ -137,23 +137,56 @@ def _take(p: Mapping, idx):
     return {k: v[idx] for k, v in p.items()}
 
 
+def _select(cond, a, b):
+    """``a`` where ``cond`` else ``b``: np.where on arrays; a scalar branch in the compiled
+    kernel (``qrm_kernel`` registers the numba implementation), so the controller and the
+    starting step below are one source for both engines."""
+    return np.where(cond, a, b)
+
+
+def step_factor(en, finite, rejected_before):
+    """Factor of the next step size from the error norm ``en`` of the step just attempted.
+
+    Shampine's controller as in SciPy's RK45: accepted where ``finite & (en <= 1)``; then
+    0.9 en^(-1/5) limited to [_, 10] (no growth right after a rejection, 10 at en = 0);
+    rejected: limited to [0.2, 1] (0.2 where the step was not finite).  Arrays (numpy path)
+    or scalars (compiled kernel).
+    """
+    zero = en == 0.0
+    en_pos = _select(zero, 1.0, en)  # no 0 ** negative power (numba has no errstate)
+    fac = _select(zero, _MAX_FACTOR, _SAFETY * en_pos**_ERR_EXP)
+    fac = _select(finite, fac, _MIN_FACTOR)
+    fac_acc = np.minimum(_MAX_FACTOR, fac)
+    fac_acc = _select(rejected_before, np.minimum(1.0, fac_acc), fac_acc)
+    fac_rej = np.maximum(_MIN_FACTOR, np.minimum(fac, 1.0))
+    return _select(finite & (en <= 1.0), fac_acc, fac_rej)
+
+
+def starting_step_guess(d0, d1):
+    """First guess h0 of the starting step from d0 = rms(y0 / scale), d1 = rms(f0 / scale)
+    (Hairer, Norsett & Wanner, Solving ODEs I, II.4; SciPy's select_initial_step)."""
+    return _select((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / np.maximum(d1, 1e-300))
+
+
+def starting_step(h0, d1, d2, span):
+    """Starting step from the guess h0, d1 and d2 = rms((f(y0 + h0 f0) - f0) / scale) / h0,
+    at most ``span`` (the time left): min(100 h0, (0.01 / max(d1, d2))^(1/5), span)."""
+    dm = np.maximum(d1, d2)
+    h1 = _select(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
+                 (0.01 / np.maximum(dm, 1e-300)) ** (1.0 / 5.0))
+    return np.minimum(np.minimum(100 * h0, h1), span)
+
+
 def _initial_step(rhs, t0, y0, f0, p, t_end, rtol, atol):
     """Hairer, Norsett & Wanner's starting step, per lane (as SciPy's select_initial_step)."""
     scale = atol + np.abs(y0) * rtol
     d0 = _rms(y0 / scale)
     d1 = _rms(f0 / scale)
-    h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / np.maximum(d1, 1e-300))
-    h0 = np.minimum(h0, t_end - t0)
+    h0 = np.minimum(starting_step_guess(d0, d1), t_end - t0)
     y1 = y0 + h0[:, None] * f0
     f1 = rhs(t0 + h0, y1, p)
     d2 = _rms((f1 - f0) / scale) / h0
-    dm = np.maximum(d1, d2)
-    h1 = np.where(
-        dm <= 1e-15,
-        np.maximum(1e-6, h0 * 1e-3),
-        (0.01 / np.maximum(dm, 1e-300)) ** (1.0 / 5.0),
-    )
-    return np.minimum(np.minimum(100 * h0, h1), t_end - t0)
+    return starting_step(h0, d1, d2, t_end - t0)
 
 
 def _combine(K, coeffs):
@@ -302,9 +335,94 @@ class _DeferredRoots:
         rec_y.append(_interp(y_lo, h, Q, hi))
 
 
-def _implicit_lane(rhs, i, t, y, t_stop, params, rtol, atol, events, t_eval, y_eval,
-                   max_steps, h_max, status, message, n_steps, n_rej, rec):
-    """Lane ``i`` by SciPy's Radau IIA (stiff problems), in place in the result arrays.
+@dataclass
+class _Output:
+    """The batch's results per global lane, filled in as lanes finish (also the settings
+    every step needs: tolerances, step budget, output times)."""
+
+    t: np.ndarray  # (n,) time, final once the lane finished
+    y: np.ndarray  # (n, m)
+    t_stop: np.ndarray  # (n,) end time
+    params: dict  # {name: (n,)}, changed in place by terminal handlers
+    rtol: float
+    atol: float
+    max_steps: int
+    t_eval: np.ndarray | None
+    y_eval: np.ndarray | None  # (n, len(t_eval), m)
+    status: np.ndarray = None
+    message: list = None
+    n_steps: np.ndarray = None
+    n_rej: np.ndarray = None
+    rec: tuple = ([], [], [], [])  # event records: lanes, events, times, states
+
+    def __post_init__(self):
+        n = self.t.size
+        self.status = np.zeros(n, dtype=int)
+        self.message = [""] * n
+        self.n_steps = np.zeros(n, dtype=np.int64)
+        self.n_rej = np.zeros(n, dtype=np.int64)
+        self.rec = ([], [], [], [])
+
+    def record(self, lane, ev, t, y):
+        """Append located events (global lanes, event indices, times, states)."""
+        for part, v in zip(self.rec, (lane, ev, t, y)):
+            part.append(v)
+
+    def fail(self, i, t, why):
+        self.status[i] = STATUS_FAILED
+        self.message[i] = (f"could not meet rtol={self.rtol:g}, atol={self.atol:g} "
+                           f"at t={t:.9g} s ({why})")
+
+
+def _new_output(t0, y0, t_end, params, rtol, atol, max_steps, t_eval):
+    """Broadcast the inputs to n lanes; t_eval points at a lane's start are sampled there."""
+    y = np.array(y0, dtype=float, copy=True)
+    n, m = y.shape
+    t = np.broadcast_to(np.asarray(t0, dtype=float), (n,)).copy()
+    t_stop = np.broadcast_to(np.asarray(t_end, dtype=float), (n,)).copy()
+    params = {k: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for k, v in params.items()}
+    y_eval = None
+    if t_eval is not None:
+        t_eval = np.asarray(t_eval, dtype=float)
+        if np.any(np.diff(t_eval) <= 0):
+            raise ValueError("t_eval must be strictly increasing")
+        y_eval = np.full((n, t_eval.size, m), np.nan)
+        at_start = np.searchsorted(t_eval, t, side="left")
+        hit = (at_start < t_eval.size) & (t_eval[np.minimum(at_start, t_eval.size - 1)] == t)
+        y_eval[np.nonzero(hit)[0], at_start[hit]] = y[hit]
+    return _Output(t, y, t_stop, params, rtol, atol, max_steps, t_eval, y_eval)
+
+
+def _radau_events(events, p1):
+    """solve_ivp event callables of one lane (parameters p1), with directions and terminal."""
+    evs = []
+    if events is None:
+        return evs
+    for j, d in enumerate(events.direction):
+        def g(tt, yy, j=j):
+            return float(events.fun(np.array([tt]), yy[None, :], p1)[0, j])
+        g.direction = float(d)
+        g.terminal = bool(events.terminal[j])
+        evs.append(g)
+    return evs
+
+
+def _record_radau_events(out, i, sol, evs, ti, restarted):
+    """Record the events of one Radau run of lane i; returns the first terminal (j, t) or
+    (-1, inf).  At a restart the restart point itself is no new crossing."""
+    term_j, term_t = -1, np.inf
+    for j in range(len(evs)):
+        for te, ye in zip(sol.t_events[j], sol.y_events[j]):
+            if te <= ti and restarted:
+                continue
+            out.record(np.array([i]), np.array([j]), np.array([te]), np.asarray(ye)[None, :])
+            if evs[j].terminal and te < term_t:
+                term_j, term_t = j, float(te)
+    return term_j, term_t
+
+
+def _implicit_lane(rhs, i, out, events, h_max):
+    """Lane ``i`` by SciPy's Radau IIA (stiff problems), in place in ``out``.
 
     Same contract as the explicit loop: events (sign changes between step ends, in their
     directions) located on the dense output to machine precision by brentq; a terminal event
@@ -313,64 +431,311 @@ def _implicit_lane(rhs, i, t, y, t_stop, params, rtol, atol, events, t_eval, y_e
     """
     from scipy.integrate import solve_ivp
 
-    rec_lane, rec_ev, rec_t, rec_y = rec
     one = np.array([i])
-    ti, yi = float(t[i]), y[i].copy()
-    for _restart in range(10_000):
-        p1 = _take(params, one)
+    ti, yi = float(out.t[i]), out.y[i].copy()
+    for restart in range(10_000):
+        p1 = _take(out.params, one)
 
         def f(tt, yy, p1=p1):
             return rhs(np.array([tt]), yy[None, :], p1)[0]
 
-        evs = []
-        if events is not None:
-            for j, d in enumerate(events.direction):
-                def g(tt, yy, j=j, p1=p1):
-                    return float(events.fun(np.array([tt]), yy[None, :], p1)[0, j])
-                g.direction = float(d)
-                g.terminal = bool(events.terminal[j])
-                evs.append(g)
-        sol = solve_ivp(f, (ti, float(t_stop[i])), yi, method="Radau", rtol=rtol, atol=atol,
-                        events=evs or None, dense_output=True,
+        evs = _radau_events(events, p1)
+        sol = solve_ivp(f, (ti, float(out.t_stop[i])), yi, method="Radau", rtol=out.rtol,
+                        atol=out.atol, events=evs or None, dense_output=True,
                         max_step=float(h_max) if np.isfinite(h_max) else np.inf)
-        n_steps[i] += sol.t.size - 1
+        out.n_steps[i] += sol.t.size - 1
         t_last = float(sol.t[-1])
-        if t_eval is not None:
-            sel = (t_eval > ti) & (t_eval <= t_last)
+        if out.t_eval is not None:
+            sel = (out.t_eval > ti) & (out.t_eval <= t_last)
             if np.any(sel):
-                y_eval[i, sel] = sol.sol(t_eval[sel]).T
-        term_j, term_t = -1, np.inf
-        for j in range(len(evs)):
-            for te, ye in zip(sol.t_events[j], sol.y_events[j]):
-                if te <= ti and _restart:  # the restart point itself is no new crossing
-                    continue
-                rec_lane.append(one)
-                rec_ev.append(np.array([j]))
-                rec_t.append(np.array([te]))
-                rec_y.append(np.asarray(ye)[None, :])
-                if evs[j].terminal and te < term_t:
-                    term_j, term_t = j, float(te)
-        if sol.status < 0 or n_steps[i] > max_steps:
-            status[i] = STATUS_FAILED
-            why = sol.message if sol.status < 0 else f"more than {max_steps} steps"
-            message[i] = (f"could not meet rtol={rtol:g}, atol={atol:g} at t={t_last:.9g} s "
-                          f"(implicit Radau: {why})")
-            t[i], y[i] = t_last, sol.y[:, -1]
+                out.y_eval[i, sel] = sol.sol(out.t_eval[sel]).T
+        term_j, term_t = _record_radau_events(out, i, sol, evs, ti, restart > 0)
+        if sol.status < 0 or out.n_steps[i] > out.max_steps:
+            why = sol.message if sol.status < 0 else f"more than {out.max_steps} steps"
+            out.fail(i, t_last, f"implicit Radau: {why}")
+            out.t[i], out.y[i] = t_last, sol.y[:, -1]
             return
         if term_j < 0:
-            t[i], y[i] = t_last, sol.y[:, -1]
-            status[i] = STATUS_DONE
+            out.t[i], out.y[i] = t_last, sol.y[:, -1]
+            out.status[i] = STATUS_DONE
             return
-        yc = sol.sol(term_t)
         y_new, stop = events.on_terminal(one, np.array([term_j]), np.array([term_t]),
-                                         yc[None, :], params)
+                                         sol.sol(term_t)[None, :], out.params)
         ti, yi = term_t, np.asarray(y_new, dtype=float)[0].copy()
         if bool(np.asarray(stop)[0]):
-            t[i], y[i] = ti, yi
-            status[i] = STATUS_STOPPED
+            out.t[i], out.y[i] = ti, yi
+            out.status[i] = STATUS_STOPPED
             return
-    status[i] = STATUS_FAILED
-    message[i] = f"more than 10000 restarts at terminal events (t={ti:.9g} s)"
+    out.status[i] = STATUS_FAILED
+    out.message[i] = f"more than 10000 restarts at terminal events (t={ti:.9g} s)"
+
+
+@dataclass
+class _Lanes:
+    """The explicit lanes still running, in compact form: row r is global lane ``gid[r]``."""
+
+    gid: np.ndarray  # (k,) global lane index
+    t: np.ndarray  # (k,) time
+    y: np.ndarray  # (k, m) state
+    f: np.ndarray  # (k, m) derivative at (t, y)
+    h: np.ndarray  # (k,) next step size to try
+    t_stop: np.ndarray  # (k,)
+    h_max: np.ndarray  # (k,) step bound
+    p: dict  # {name: (k,)} parameters
+    g: np.ndarray | None  # (k, n_events) event functions at (t, y)
+    rejected_before: np.ndarray  # (k,) the last attempt was rejected
+
+    def keep(self, rows):
+        """The lanes at the boolean mask ``rows``."""
+        return _Lanes(self.gid[rows], self.t[rows], self.y[rows], self.f[rows], self.h[rows],
+                      self.t_stop[rows], self.h_max[rows], {k: v[rows] for k, v in self.p.items()},
+                      None if self.g is None else self.g[rows], self.rejected_before[rows])
+
+
+def _start_lanes(rhs, events, out, h_max, gid):
+    """Lane state of the explicit lanes ``gid``: derivative, starting step, event values."""
+    ta, ya, tsa = out.t[gid], out.y[gid], out.t_stop[gid]
+    pa = _take(out.params, gid)
+    m = ya.shape[1]
+    fa = rhs(ta, ya, pa) if gid.size else np.zeros((0, m))
+    ha = _initial_step(rhs, ta, ya, fa, pa, tsa, out.rtol, out.atol) if gid.size else np.zeros(0)
+    ga = events.fun(ta, ya, pa) if (events and gid.size) else None
+    return _Lanes(gid, ta, ya, fa, ha, tsa, h_max[gid], pa, ga, np.zeros(gid.size, dtype=bool))
+
+
+def _attempt_step(rhs, lanes, K):
+    """One Dormand-Prince step of size lanes.h from every lane; fills the stages K (7, k, m).
+
+    Returns (t_new, y_new, err): the 5th-order solution and the embedded error estimate.
+    """
+    m = lanes.y.shape[1]
+    ta, ya, ha, pa = lanes.t, lanes.y, lanes.h, lanes.p
+    K[0] = lanes.f
+    hc = _rows(ha, m)
+    for s in range(1, 6):
+        K[s] = rhs(ta + _C[s] * ha, ya + hc * _combine(K, _A_NZ[s]), pa)
+    y_new = ya + hc * _combine(K, _B_NZ)
+    t_new = ta + ha
+    K[6] = rhs(t_new, y_new, pa)
+    err = hc * _combine(K, _E_NZ)
+    return t_new, y_new, err
+
+
+def error_norm(err, y_old, y_new, rtol, atol):
+    """RMS over each lane's components of err / (atol + rtol max(|y_old|, |y_new|)), and
+    whether the lane's step is finite (norm and new state).  The step is accepted at <= 1."""
+    scale = atol + rtol * np.maximum(np.abs(y_old), np.abs(y_new))
+    en = _rms(err / scale)
+    return en, np.isfinite(en) & _finite_rows(y_new)
+
+
+def _crossings(direction, acc, g0, g1):
+    """(lane rows, events) of the sign changes in accepted steps, in the events' directions;
+    and sign(g0).  A function exactly 0 at the start of the step has no sign to leave."""
+    s0 = np.sign(g0)
+    crossed = np.empty(g0.shape, dtype=bool)
+    for j, d in enumerate(direction):  # column by column (see _rms)
+        cj = acc & (s0[:, j] != 0) & (g1[:, j] * s0[:, j] <= 0)
+        crossed[:, j] = cj if d == 0 else cj & (s0[:, j] == -d)
+    pl, pe = np.nonzero(crossed)
+    return pl, pe, s0
+
+
+def _pair_roots(fun, lanes, K, pl, pe, sign0, g_lo, g_hi):
+    """Roots (fractions x of the step) of the crossings (rows pl, events pe) on the steps'
+    dense output; also returns the pairs' dense coefficients."""
+    p_pairs = _take(lanes.p, pl)
+    Qp = _dense_coeffs(K, pl)  # (pairs, m, 4)
+    y_lo, h_lo, t_lo = lanes.y[pl], lanes.h[pl], lanes.t[pl]
+    pair = np.arange(pl.size)
+
+    def g_of_x(x, idx):
+        if idx is None:
+            gm = fun(t_lo + x * h_lo, _interp(y_lo, h_lo, Qp, x), p_pairs)
+            return gm[pair, pe] * sign0
+        ym = _interp(y_lo[idx], h_lo[idx], Qp[idx], x)
+        gm = fun(t_lo[idx] + x * h_lo[idx], ym, _take(p_pairs, idx))
+        return gm[np.arange(idx.size), pe[idx]] * sign0[idx]
+
+    return _locate_roots(g_of_x, g_lo, g_hi), Qp
+
+
+def _first_terminal(pl, pe, hi, terminal, k_n):
+    """Which located pairs count: those at or before their lane's first terminal root, of
+    which one terminal event per lane (the first listed among simultaneous ones).
+    Returns (kept pairs, the terminal pairs)."""
+    x_cut = np.full(k_n, 2.0)
+    term = terminal[pe]
+    if np.any(term):
+        np.minimum.at(x_cut, pl[term], hi[term])
+    keep = hi <= x_cut[pl]
+    first_term = term & (hi == x_cut[pl])
+    _, first_idx = np.unique(pl[first_term], return_index=True)
+    term_pairs = np.nonzero(first_term)[0][first_idx]
+    keep &= ~term | np.isin(np.arange(pl.size), term_pairs)
+    return np.nonzero(keep)[0], term_pairs
+
+
+def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
+    """Events in the accepted steps: non-terminal crossings of lanes without a terminal one
+    are deferred (located later in large batches: a pair's root depends on its own values
+    only, so the result is the same bits); the others are located now, recorded, and each
+    lane's first terminal event cuts its step there (t_end, y_end changed in place) and calls
+    the handler.  Updates lanes.g and lanes.p; returns (cut, stop) per lane."""
+    k_n = lanes.gid.size
+    cut = np.zeros(k_n, dtype=bool)
+    stop = np.zeros(k_n, dtype=bool)
+    terminal = np.asarray(events.terminal, dtype=bool)
+    g0, g1 = lanes.g, events.fun(t_end, y_end, lanes.p)
+    pl, pe, s0 = _crossings(np.asarray(events.direction, dtype=int), acc, g0, g1)
+    if pl.size:
+        term_lane = np.zeros(k_n, dtype=bool)
+        term_lane[pl[terminal[pe]]] = True
+        later = ~term_lane[pl]
+        if later.any():
+            dl, de = pl[later], pe[later]
+            sg = s0[dl, de]
+            deferred.add(lanes.gid[dl], de, lanes.t[dl], lanes.h[dl], lanes.y[dl],
+                         _dense_coeffs(K, dl), sg, g0[dl, de] * sg, g1[dl, de] * sg,
+                         _take(lanes.p, dl))
+            pl, pe = pl[~later], pe[~later]
+    if pl.size:
+        sign0 = s0[pl, pe]
+        hi, Qp = _pair_roots(events.fun, lanes, K, pl, pe, sign0, g0[pl, pe] * sign0,
+                             g1[pl, pe] * sign0)
+        kp, term_pairs = _first_terminal(pl, pe, hi, terminal, k_n)
+        lk = pl[kp]
+        out.record(lanes.gid[lk], pe[kp], lanes.t[lk] + hi[kp] * lanes.h[lk],
+                   _interp(lanes.y[lk], lanes.h[lk], Qp[kp], hi[kp]))
+        if term_pairs.size:
+            tl = pl[term_pairs]
+            xc = hi[term_pairs]
+            t_c = lanes.t[tl] + xc * lanes.h[tl]
+            y_c = _interp(lanes.y[tl], lanes.h[tl], Qp[term_pairs], xc)
+            y_c, stop_c = events.on_terminal(lanes.gid[tl], pe[term_pairs], t_c, y_c,
+                                             out.params)
+            for kname in lanes.p:
+                lanes.p[kname][tl] = out.params[kname][lanes.gid[tl]]
+            t_end[tl] = t_c
+            y_end[tl] = y_c
+            cut[tl] = True
+            stop[tl] = np.asarray(stop_c, dtype=bool)
+    lanes.g = np.where(_rows(acc, g0.shape[1]), g1, g0)
+    return cut, stop
+
+
+def _sample_dense(out, lanes, K, ai, t_end):
+    """Dense output at the t_eval points inside the accepted steps (rows ai), each step
+    (t, t_end] of its lane."""
+    t_eval = out.t_eval
+    ta, ya, ha = lanes.t, lanes.y, lanes.h
+    i0 = np.searchsorted(t_eval, ta[ai], side="right")
+    i1 = np.searchsorted(t_eval, t_end[ai], side="right")
+    cnt = i1 - i0
+    if not cnt.sum():
+        return
+    rep = np.repeat(np.arange(ai.size), cnt)
+    j = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    rows = ai[rep]
+    x = (t_eval[j] - ta[rows]) / ha[rows]
+    with_out = np.nonzero(cnt)[0]  # dense coefficients once per lane with output
+    Qe = _dense_coeffs(K, ai[with_out])
+    pos = np.cumsum(cnt > 0) - 1
+    out.y_eval[lanes.gid[rows], j] = _interp(ya[rows], ha[rows], Qe[pos[rep]], x)
+
+
+def _commit(lanes, acc, t_end, y_end, f_end):
+    """Advance the accepted lanes to the end of their (possibly cut) step."""
+    m = lanes.y.shape[1]
+    lanes.t = np.where(acc, t_end, lanes.t)
+    acc_rows = _rows(acc, m)
+    lanes.y = np.where(acc_rows, y_end, lanes.y)
+    lanes.f = np.where(acc_rows, f_end, lanes.f)
+
+
+def _restart_terminal(rhs, events, lanes, ci):
+    """Fresh derivative and event values of the lanes ``ci`` restarting at a terminal event.
+
+    A restart on a switching surface (the new mode's function is exactly 0 there) has no
+    sign to track: it gets the side from which a crossing in the event's direction can still
+    be seen, or a short excursion across the surface inside the next step would go unnoticed.
+    """
+    lanes.f[ci] = rhs(lanes.t[ci], lanes.y[ci], _take(lanes.p, ci))
+    if events is not None:
+        direction = np.asarray(events.direction, dtype=int)
+        g_fresh = events.fun(lanes.t[ci], lanes.y[ci], _take(lanes.p, ci))
+        zero = (g_fresh == 0.0) & (direction != 0)[None, :]
+        lanes.g[ci] = np.where(zero, -direction[None, :] * _TINY, g_fresh)
+
+
+def _retire(lanes, out, acc, stop):
+    """Lanes that reached their end, were stopped by a handler or failed (step underflow,
+    step budget) leave the batch: their state and status go to ``out``.  Returns the rest."""
+    ta, gid = lanes.t, lanes.gid
+    done = acc & (ta >= lanes.t_stop)
+    tiny = lanes.h < 10 * np.spacing(np.abs(ta))
+    too_many = (out.n_steps[gid] + out.n_rej[gid]) >= out.max_steps
+    failed = ~done & ~stop & (tiny | too_many)
+    finished = done | stop | failed
+    if not np.any(finished):
+        return lanes
+    fi = np.nonzero(finished)[0]
+    out.t[gid[fi]] = ta[fi]
+    out.y[gid[fi]] = lanes.y[fi]
+    out.status[gid[done & ~stop]] = STATUS_DONE
+    out.status[gid[stop]] = STATUS_STOPPED
+    for li in np.nonzero(failed)[0]:
+        why = "step size underflow" if tiny[li] else f"more than {out.max_steps} steps"
+        out.fail(gid[li], ta[li], why)
+    return lanes.keep(~finished)
+
+
+def _explicit_loop(rhs, events, out, lanes):
+    """Advance the explicit lanes, all together, until every one has left the batch."""
+    m = out.y.shape[1]
+    deferred = _DeferredRoots(events, *out.rec) if events else None
+    K = np.empty((7,) + lanes.y.shape)
+    while lanes.gid.size:
+        lanes.h = np.minimum(np.minimum(lanes.h, lanes.t_stop - lanes.t), lanes.h_max)
+        k_n = lanes.gid.size
+        if K.shape[1] != k_n:
+            K = np.empty((7, k_n, m))
+        t_new, y_new, err = _attempt_step(rhs, lanes, K)
+        en, finite = error_norm(err, lanes.y, y_new, out.rtol, out.atol)
+        acc = finite & (en <= 1.0)
+        h_next = lanes.h * step_factor(en, finite, lanes.rejected_before)
+        lanes.rejected_before = ~acc
+        out.n_rej[lanes.gid[~acc]] += 1
+        ai = np.nonzero(acc)[0]  # rows of accepted lanes
+        f_end = K[6]  # t_new, y_new: fresh arrays, cut in place at terminal events
+        stop = np.zeros(k_n, dtype=bool)
+        cut = np.zeros(k_n, dtype=bool)
+        if events is not None and ai.size:
+            cut, stop = _bracket_events(events, lanes, K, acc, t_new, y_new, deferred, out)
+        if out.y_eval is not None and ai.size:
+            _sample_dense(out, lanes, K, ai, t_new)
+        _commit(lanes, acc, t_new, y_new, f_end)
+        ci = np.nonzero(cut & ~stop)[0]
+        if ci.size:
+            _restart_terminal(rhs, events, lanes, ci)
+        out.n_steps[lanes.gid[ai]] += 1
+        lanes.h = h_next
+        lanes = _retire(lanes, out, acc, stop)
+    if deferred is not None:
+        deferred.flush()
+
+
+def _sorted_events(rec, m):
+    """The event records as arrays sorted by lane, time and event."""
+    rec_lane, rec_ev, rec_t, rec_y = rec
+    if not rec_lane:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros((0, m))
+    ev_lane = np.concatenate(rec_lane)
+    ev_idx = np.concatenate(rec_ev)
+    ev_t = np.concatenate(rec_t)
+    ev_y = np.concatenate(rec_y)
+    order = np.lexsort((ev_idx, ev_t, ev_lane))
+    return ev_lane[order], ev_idx[order], ev_t[order], ev_y[order]
 
 
 def solve_batch(
@@ -394,241 +759,28 @@ def solve_batch(
     ``max_step``: None or a scalar / (n,) upper bound of the step size.  ``implicit``: None
     or a boolean (n,) mask of lanes integrated by the implicit fallback (``_implicit_lane``).
     """
-    y = np.array(y0, dtype=float, copy=True)
-    n, m = y.shape
-    t = np.broadcast_to(np.asarray(t0, dtype=float), (n,)).copy()
-    t_stop = np.broadcast_to(np.asarray(t_end, dtype=float), (n,)).copy()
-    params = {k: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for k, v in params.items()}
-    status = np.zeros(n, dtype=int)
-    message = [""] * n
-    n_steps = np.zeros(n, dtype=np.int64)
-    n_rej = np.zeros(n, dtype=np.int64)
-
-    if t_eval is not None:
-        t_eval = np.asarray(t_eval, dtype=float)
-        if np.any(np.diff(t_eval) <= 0):
-            raise ValueError("t_eval must be strictly increasing")
-        y_eval = np.full((n, t_eval.size, m), np.nan)
-        at_start = np.searchsorted(t_eval, t, side="left")
-        hit = (at_start < t_eval.size) & (t_eval[np.minimum(at_start, t_eval.size - 1)] == t)
-        y_eval[np.nonzero(hit)[0], at_start[hit]] = y[hit]
-    else:
-        y_eval = None
-
-    rec_lane, rec_ev, rec_t, rec_y = [], [], [], []
-    deferred = _DeferredRoots(events, rec_lane, rec_ev, rec_t, rec_y) if events else None
-    direction = np.asarray(events.direction, dtype=int) if events else None
-    terminal = np.asarray(events.terminal, dtype=bool) if events else None
-
+    out = _new_output(t0, y0, t_end, params, rtol, atol, max_steps, t_eval)
+    n, m = out.y.shape
     h_max = np.broadcast_to(np.asarray(np.inf if max_step is None else max_step, dtype=float),
                             (n,)).copy()
     stiff = (np.zeros(n, dtype=bool) if implicit is None
              else np.broadcast_to(np.asarray(implicit, dtype=bool), (n,)))
-    for i in np.nonzero(stiff & (t < t_stop))[0]:
-        _implicit_lane(rhs, i, t, y, t_stop, params, rtol, atol, events, t_eval, y_eval,
-                       max_steps, h_max[i], status, message, n_steps, n_rej,
-                       (rec_lane, rec_ev, rec_t, rec_y))
-
-    # Active lanes in compact form.
-    gid = np.nonzero((t < t_stop) & ~stiff)[0]
-    status[(t >= t_stop) & ~stiff] = STATUS_DONE
-    ta, ya, tsa = t[gid], y[gid], t_stop[gid]
-    hma = h_max[gid]
-    pa = _take(params, gid)
-    fa = rhs(ta, ya, pa) if gid.size else np.zeros((0, m))
-    ha = _initial_step(rhs, ta, ya, fa, pa, tsa, rtol, atol) if gid.size else np.zeros(0)
-    ga = events.fun(ta, ya, pa) if (events and gid.size) else None
-    rejected_before = np.zeros(gid.size, dtype=bool)
-    K = np.empty((7,) + ya.shape)
-
-    while gid.size:
-        ha = np.minimum(np.minimum(ha, tsa - ta), hma)
-        k_n = gid.size
-        if K.shape[1] != k_n:
-            K = np.empty((7, k_n, m))
-        K[0] = fa
-        hc = _rows(ha, m)
-        for s in range(1, 6):
-            K[s] = rhs(ta + _C[s] * ha, ya + hc * _combine(K, _A_NZ[s]), pa)
-        y_new = ya + hc * _combine(K, _B_NZ)
-        t_new = ta + ha
-        K[6] = rhs(t_new, y_new, pa)
-        err = hc * _combine(K, _E_NZ)
-        scale = atol + rtol * np.maximum(np.abs(ya), np.abs(y_new))
-        en = _rms(err / scale)
-        finite = np.isfinite(en) & _finite_rows(y_new)
-        acc = finite & (en <= 1.0)
-
-        with np.errstate(divide="ignore"):
-            fac = np.where(en == 0.0, _MAX_FACTOR, _SAFETY * en**_ERR_EXP)
-        fac = np.where(finite, fac, _MIN_FACTOR)
-        fac_acc = np.minimum(_MAX_FACTOR, fac)
-        fac_acc = np.where(rejected_before, np.minimum(1.0, fac_acc), fac_acc)
-        fac_rej = np.maximum(_MIN_FACTOR, np.minimum(fac, 1.0))
-        h_next = ha * np.where(acc, fac_acc, fac_rej)
-        rejected_before = ~acc
-        n_rej[gid[~acc]] += 1
-
-        ai = np.nonzero(acc)[0]  # local indices of accepted lanes
-        t_end_step = t_new  # fresh arrays: changed in place at terminal events
-        y_end_step = y_new
-        f_end_step = K[6]  # read before K is overwritten
-        stop = np.zeros(k_n, dtype=bool)
-        cut = np.zeros(k_n, dtype=bool)
-
-        if events is not None and ai.size:
-            g_new = events.fun(t_new, y_new, pa)
-            g0, g1 = ga, g_new
-            s0 = np.sign(g0)
-            crossed = np.empty(g0.shape, dtype=bool)
-            for j, d in enumerate(direction):  # column by column (see _rms)
-                cj = acc & (s0[:, j] != 0) & (g1[:, j] * s0[:, j] <= 0)
-                crossed[:, j] = cj if d == 0 else cj & (s0[:, j] == -d)
-            pl, pe = np.nonzero(crossed)  # pl: local lane index
-            if pl.size:
-                # Brackets of lanes without a terminal crossing in this step are located
-                # later, many steps' worth in one call (a pair's root depends on its own
-                # values only, so the result is the same bits, at a fraction of the calls).
-                term_lane = np.zeros(k_n, dtype=bool)
-                term_lane[pl[terminal[pe]]] = True
-                later = ~term_lane[pl]
-                if later.any():
-                    dl, de = pl[later], pe[later]
-                    sg = s0[dl, de]
-                    deferred.add(gid[dl], de, ta[dl], ha[dl], ya[dl], _dense_coeffs(K, dl),
-                                 sg, g0[dl, de] * sg, g1[dl, de] * sg, _take(pa, dl))
-                    pl, pe = pl[~later], pe[~later]
-            if pl.size:
-                lanes = pl
-                sign0 = s0[pl, pe]
-                p_pairs = _take(pa, lanes)
-                Qp = _dense_coeffs(K, lanes)  # (pairs, m, 4)
-                y_lo, h_lo, t_lo = ya[lanes], ha[lanes], ta[lanes]
-
-                pair = np.arange(pl.size)
-
-                def g_of_x(x, idx):
-                    if idx is None:
-                        gm = events.fun(t_lo + x * h_lo, _interp(y_lo, h_lo, Qp, x), p_pairs)
-                        return gm[pair, pe] * sign0
-                    ym = _interp(y_lo[idx], h_lo[idx], Qp[idx], x)
-                    gm = events.fun(t_lo[idx] + x * h_lo[idx], ym, _take(p_pairs, idx))
-                    return gm[np.arange(idx.size), pe[idx]] * sign0[idx]
-
-                hi = _locate_roots(g_of_x, g0[pl, pe] * sign0, g1[pl, pe] * sign0)
-                x_cut = np.full(k_n, 2.0)
-                term = terminal[pe]
-                if np.any(term):
-                    np.minimum.at(x_cut, lanes[term], hi[term])
-                keep = hi <= x_cut[lanes]
-                first_term = term & (hi == x_cut[lanes])
-                # one terminal event per lane: the first listed among simultaneous ones
-                _, first_idx = np.unique(lanes[first_term], return_index=True)
-                term_pairs = np.nonzero(first_term)[0][first_idx]
-                keep &= ~term | np.isin(np.arange(pl.size), term_pairs)
-                kp = np.nonzero(keep)[0]
-                y_rec = _interp(ya[lanes[kp]], ha[lanes[kp]], Qp[kp], hi[kp])
-                rec_lane.append(gid[lanes[kp]])
-                rec_ev.append(pe[kp])
-                rec_t.append(ta[lanes[kp]] + hi[kp] * ha[lanes[kp]])
-                rec_y.append(y_rec)
-                if term_pairs.size:
-                    tl = lanes[term_pairs]
-                    xc = hi[term_pairs]
-                    t_c = ta[tl] + xc * ha[tl]
-                    y_c = _interp(ya[tl], ha[tl], Qp[term_pairs], xc)
-                    y_c, stop_c = events.on_terminal(gid[tl], pe[term_pairs], t_c, y_c, params)
-                    for kname in pa:
-                        pa[kname][tl] = params[kname][gid[tl]]
-                    t_end_step[tl] = t_c
-                    y_end_step[tl] = y_c
-                    cut[tl] = True
-                    stop[tl] = np.asarray(stop_c, dtype=bool)
-            ga = np.where(_rows(acc, ga.shape[1]), g_new, ga)
-        if y_eval is not None and ai.size:
-            i0 = np.searchsorted(t_eval, ta[ai], side="right")
-            i1 = np.searchsorted(t_eval, t_end_step[ai], side="right")
-            cnt = i1 - i0
-            if cnt.sum():
-                rep = np.repeat(np.arange(ai.size), cnt)
-                j = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
-                lanes = ai[rep]
-                x = (t_eval[j] - ta[lanes]) / ha[lanes]
-                with_out = np.nonzero(cnt)[0]  # dense coefficients once per lane with output
-                Qe = _dense_coeffs(K, ai[with_out])
-                pos = np.cumsum(cnt > 0) - 1
-                y_eval[gid[lanes], j] = _interp(ya[lanes], ha[lanes], Qe[pos[rep]], x)
-
-        # commit accepted steps
-        ta = np.where(acc, t_end_step, ta)
-        acc_rows = _rows(acc, m)
-        ya = np.where(acc_rows, y_end_step, ya)
-        fa = np.where(acc_rows, f_end_step, fa)
-        ci = np.nonzero(cut & ~stop)[0]
-        if ci.size:  # restart after a terminal event: fresh derivative and event values
-            fa[ci] = rhs(ta[ci], ya[ci], _take(pa, ci))
-            if events is not None:
-                g_fresh = events.fun(ta[ci], ya[ci], _take(pa, ci))
-                # a restart on a switching surface (the new mode's function is exactly 0
-                # there) has no sign to track: give it the side from which a crossing in
-                # the event's direction can still be seen, or a short excursion across the
-                # surface inside the next step would go unnoticed
-                zero = (g_fresh == 0.0) & (direction != 0)[None, :]
-                ga[ci] = np.where(zero, -direction[None, :] * _TINY, g_fresh)
-        n_steps[gid[ai]] += 1
-        ha = h_next
-
-        done = acc & (ta >= tsa)
-        tiny = ha < 10 * np.spacing(np.abs(ta))
-        too_many = (n_steps[gid] + n_rej[gid]) >= max_steps
-        failed = ~done & ~stop & (tiny | too_many)
-        finished = done | stop | failed
-        if np.any(finished):
-            fi = np.nonzero(finished)[0]
-            t[gid[fi]] = ta[fi]
-            y[gid[fi]] = ya[fi]
-            status[gid[done & ~stop]] = STATUS_DONE
-            status[gid[stop]] = STATUS_STOPPED
-            for li in np.nonzero(failed)[0]:
-                status[gid[li]] = STATUS_FAILED
-                why = "step size underflow" if tiny[li] else f"more than {max_steps} steps"
-                message[gid[li]] = (
-                    f"could not meet rtol={rtol:g}, atol={atol:g} at t={ta[li]:.9g} s ({why})"
-                )
-            keep = ~finished
-            gid, ta, ya, fa, ha, tsa = gid[keep], ta[keep], ya[keep], fa[keep], ha[keep], tsa[keep]
-            hma = hma[keep]
-            rejected_before = rejected_before[keep]
-            pa = {k: v[keep] for k, v in pa.items()}
-            if ga is not None:
-                ga = ga[keep]
-
-    if deferred is not None:
-        deferred.flush()
-    if rec_lane:
-        ev_lane = np.concatenate(rec_lane)
-        ev_idx = np.concatenate(rec_ev)
-        ev_t = np.concatenate(rec_t)
-        ev_y = np.concatenate(rec_y)
-        order = np.lexsort((ev_idx, ev_t, ev_lane))
-        ev_lane, ev_idx, ev_t, ev_y = ev_lane[order], ev_idx[order], ev_t[order], ev_y[order]
-    else:
-        ev_lane, ev_idx, ev_t, ev_y = (
-            np.zeros(0, int),
-            np.zeros(0, int),
-            np.zeros(0),
-            np.zeros((0, m)),
-        )
+    for i in np.nonzero(stiff & (out.t < out.t_stop))[0]:
+        _implicit_lane(rhs, i, out, events, h_max[i])
+    out.status[(out.t >= out.t_stop) & ~stiff] = STATUS_DONE
+    lanes = _start_lanes(rhs, events, out, h_max, np.nonzero((out.t < out.t_stop) & ~stiff)[0])
+    _explicit_loop(rhs, events, out, lanes)
+    ev_lane, ev_idx, ev_t, ev_y = _sorted_events(out.rec, m)
     return BatchResult(
-        t=t,
-        y=y,
-        params=params,
-        status=status,
-        message=message,
-        n_steps=n_steps,
-        n_rejected=n_rej,
-        t_eval=t_eval,
-        y_eval=y_eval,
+        t=out.t,
+        y=out.y,
+        params=out.params,
+        status=out.status,
+        message=out.message,
+        n_steps=out.n_steps,
+        n_rejected=out.n_rej,
+        t_eval=out.t_eval,
+        y_eval=out.y_eval,
         event_lane=ev_lane,
         event_index=ev_idx,
         event_t=ev_t,

@@ -9,7 +9,9 @@ of one known right-hand side, so here the same method runs compiled (numba):
 
 * the same tableau, error norm (RMS of err / (atol + rtol max(|y|, |y_new|))), step controller
   (safety 0.9, factors 0.2-10, no growth right after a rejection) and starting step (Hairer,
-  Norsett & Wanner, as SciPy) as ``integrate.py``, applied per lane;
+  Norsett & Wanner, as SciPy) as ``integrate.py``, applied per lane: the controller and the
+  starting step are the same source (``integrate.step_factor``, ``starting_step_guess``,
+  ``starting_step``), compiled here with a scalar ``integrate._select``;
 * events on Shampine's quartic dense output, located by Anderson-Bjorck regula falsi to a
   bracket of 2.3e-16 of the step: the SE kink (Eq. 16) as a terminal event that switches the
   SE's mode and restarts there, every velocity minimum (the acceleration g - F_SE/m rises
@@ -26,7 +28,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .integrate import _A, _B, _C, _E, _ERR_EXP, _MAX_FACTOR, _MIN_FACTOR, _P, _ROOT_XTOL, _SAFETY
+from .integrate import (
+    _A,
+    _B,
+    _C,
+    _E,
+    _P,
+    _ROOT_XTOL,
+    _select,
+    starting_step,
+    starting_step_guess,
+    step_factor,
+)
 from .theory import G_M_S2
 
 STATUS_OK, STATUS_FAILED = 1, -1
@@ -151,21 +164,18 @@ def _qrm_lanes(y_release, mass, v_ss, F_AE, F_max, D_max, R, k, t_end, rtol, ato
         t = 0.0
         taut = 1.0
         _rhs(y, taut, F_AE, F_max, D_max, R, k, m, f)
-        # starting step (Hairer, Norsett & Wanner; integrate._initial_step)
+        # starting step (Hairer, Norsett & Wanner; as integrate._initial_step)
         s0 = atol + abs(y[0]) * rtol
         s1 = atol + abs(y[1]) * rtol
         s2 = atol + abs(y[2]) * rtol
         d0 = _rms3(y[0] / s0, y[1] / s1, y[2] / s2)
         d1 = _rms3(f[0] / s0, f[1] / s1, f[2] / s2)
-        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / max(d1, 1e-300)
-        h0 = min(h0, t_end - t)
+        h0 = min(starting_step_guess(d0, d1), t_end - t)
         for j in range(3):
             ys[j] = y[j] + h0 * f[j]
         _rhs(ys, taut, F_AE, F_max, D_max, R, k, m, f1)
         d2 = _rms3((f1[0] - f[0]) / s0, (f1[1] - f[1]) / s1, (f1[2] - f[2]) / s2) / h0
-        dm = max(d1, d2)
-        h1 = max(1e-6, h0 * 1e-3) if dm <= 1e-15 else (0.01 / max(dm, 1e-300)) ** (1.0 / 5.0)
-        h = min(min(100 * h0, h1), t_end - t)
+        h = starting_step(h0, d1, d2, t_end - t)
         _events(y, taut, m, k, vs, conv_tol, g_old)
         best_v = np.inf
         rejected_before = False
@@ -208,19 +218,7 @@ def _qrm_lanes(y_release, mass, v_ss, F_AE, F_max, D_max, R, k, t_end, rtol, ato
             en = np.sqrt(en2 / 3.0)
             finite = finite and np.isfinite(en)
             accepted = finite and en <= 1.0
-            if en == 0.0:
-                fac = _MAX_FACTOR
-            else:
-                fac = _SAFETY * en ** _ERR_EXP
-            if not finite:
-                fac = _MIN_FACTOR
-            if accepted:
-                fac_a = min(_MAX_FACTOR, fac)
-                if rejected_before:
-                    fac_a = min(1.0, fac_a)
-                h_next = h * fac_a
-            else:
-                h_next = h * max(_MIN_FACTOR, min(fac, 1.0))
+            h_next = h * step_factor(en, finite, rejected_before)  # the controller of integrate
             rejected_before = not accepted
             if not accepted:
                 h = h_next
@@ -287,14 +285,29 @@ def _qrm_lanes(y_release, mass, v_ss, F_AE, F_max, D_max, R, k, t_end, rtol, ato
 _compiled = {}
 
 
+def _register_select():
+    """numba implementation of ``integrate._select`` on scalars (a branch), so the compiled
+    lane loop runs the same controller and starting-step source as ``solve_batch``."""
+    from numba import types
+    from numba.extending import overload
+
+    @overload(_select)
+    def _select_scalar(cond, a, b):
+        if isinstance(cond, types.Boolean):
+            return lambda cond, a, b: a if cond else b
+        return None
+
+
 def _kernel():
     """The compiled lane loop (compiled on first use in a process)."""
     if "qrm" not in _compiled:
         from numba import njit  # pinned in environment.txt; imported only when a sweep runs
 
+        _register_select()
         jit = njit(cache=True, fastmath=False)
         g = globals()
-        for name in ("_rhs", "_events", "_rms3", "_interp", "_dense_coeffs", "_root"):
+        for name in ("_rhs", "_events", "_rms3", "_interp", "_dense_coeffs", "_root",
+                     "step_factor", "starting_step_guess", "starting_step"):
             g[name] = jit(g[name])
         _compiled["qrm"] = jit(_qrm_lanes)
     return _compiled["qrm"]
