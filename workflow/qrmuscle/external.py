@@ -134,9 +134,8 @@ def _positive(name, meta, key, required=True, below=None, below_name=None, label
     return float(x)
 
 
-def _check_meta(name, meta) -> dict:
-    """Validate dataset.yaml's keys and values (not the data files); return the normalised
-    metadata.  A bound involving two keys names both."""
+def _check_keys(name, meta) -> None:
+    """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
     Y = "dataset.yaml"
     if not isinstance(meta, dict):
         _fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
@@ -151,30 +150,12 @@ def _check_meta(name, meta) -> dict:
     for k in ("description", "source"):
         if not isinstance(meta[k], str) or not meta[k].strip():
             _fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
-    kind = meta["kind"]
-    if kind not in KINDS:
-        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
-    sign = meta.get("velocity_sign")
-    if sign is None and kind == "fv_trajectories":
-        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
-              f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
-    sign = sign or "shortening_negative"
-    if sign not in VELOCITY_SIGNS:
-        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
-              key="'velocity_sign'")
-    F_max = _positive(name, meta, "F_max_N")
-    free_F = meta.get("structure_free_F_max", False)
-    if not isinstance(free_F, bool):
-        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
-              key="'structure_free_F_max'")
-    k_SE = _positive(name, meta, "k_SE_N_m", required=False)
-    t_eval = _positive(name, meta, "t_eval_s", required=False)
-    delim = meta.get("delimiter", ",")
-    if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
-        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
-              key="'delimiter'")
+
+
+def _check_columns(name, kind, cols) -> None:
+    """``columns`` maps the kind's contract names (every required one) to distinct columns."""
+    Y = "dataset.yaml"
     required, optional = COLUMNS[kind]
-    cols = meta["columns"]
     if not isinstance(cols, dict):
         _fail(name, Y, "columns must map contract names to the files' column names",
               key="'columns'")
@@ -192,7 +173,13 @@ def _check_meta(name, meta) -> dict:
     if len(set(cols.values())) != len(cols):
         _fail(name, Y, f"two contract names map to the same file column: {cols}",
               key="'columns'")
-    runs = meta["runs"]
+
+
+def _check_runs(name, runs, F_max) -> list:
+    """``runs``: at least MIN_RUNS distinct files, each with one load (mass_kg below
+    F_max / g, or F_ext_N below F_max), one protocol per dataset.  Returns
+    [(file, load name, load)]."""
+    Y = "dataset.yaml"
     if not isinstance(runs, list) or len(runs) < MIN_RUNS:
         n = len(runs) if isinstance(runs, list) else runs
         _fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
@@ -224,11 +211,45 @@ def _check_meta(name, meta) -> dict:
             _fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
         seen.add(r["file"])
         out_runs.append((r["file"], ln, x))
+    return out_runs
+
+
+def _check_meta(name, meta) -> dict:
+    """Validate dataset.yaml's keys and values (not the data files); return the normalised
+    metadata.  A bound involving two keys names both."""
+    Y = "dataset.yaml"
+    _check_keys(name, meta)
+    kind = meta["kind"]
+    if kind not in KINDS:
+        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
+    sign = meta.get("velocity_sign")
+    if sign is None and kind == "fv_trajectories":
+        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
+              f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
+    sign = sign or "shortening_negative"
+    if sign not in VELOCITY_SIGNS:
+        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
+              key="'velocity_sign'")
+    F_max = _positive(name, meta, "F_max_N")
+    free_F = meta.get("structure_free_F_max", False)
+    if not isinstance(free_F, bool):
+        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
+              key="'structure_free_F_max'")
+    k_SE = _positive(name, meta, "k_SE_N_m", required=False)
+    t_eval = _positive(name, meta, "t_eval_s", required=False)
+    delim = meta.get("delimiter", ",")
+    if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
+        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
+              key="'delimiter'")
+    cols = meta["columns"]
+    _check_columns(name, kind, cols)
+    out_runs = _check_runs(name, meta["runs"], F_max)
     if kind == "fv_trajectories" and out_runs[0][1] == "F_ext_N" and "time_s" not in cols:
         _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
-            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim, "columns": dict(cols), "runs": out_runs,
+            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim,
+            "columns": dict(cols), "runs": out_runs,
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 
 

@@ -61,18 +61,8 @@ def summary_sentence(name, table, fits, protocol):
     return s[0].upper() + s[1:] + "."
 
 
-def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
-    """(a) the data's trajectories and the fitted model's in the F-v plane; (b) force over
-    time (time-less data: the model's v(F) residual); (c) extracted points, the naive
-    kappa_v = 0 hyperbola through them, the fitted model's isotonic (kappa_v = 0) curve and
-    the kappa_v = 1 spring-mass line of the fitted k_SE (Eq. A11)."""
-    table, problem = out["table"], out["problem"]
-    t = table.set_index("parameter")
-    theta = out["theta"]
-    qrm = load_name == "mass_kg"
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0))
-    norm = _mass_colours(np.array([r.load for r in out["runs"]]))
-    ax = axes[0]
+def _panel_trajectories(ax, out, curves, points, theta, F_max_N, norm, qrm):
+    """(a) the data's trajectories and the fitted model's in the F-v plane."""
     vmax = 0.0
     if qrm:
         for r in out["runs"]:
@@ -97,7 +87,11 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     ax.set_ylabel(YLABEL)
     ax.set_title("(a) trajectories: data and fitted model")
     ax.legend(fontsize=8, loc="upper right")
-    ax = axes[1]
+
+
+def _panel_force_or_residuals(ax, out, curves, points, norm):
+    """(b) force over time (time-less data: the model's weighted v(F) residuals)."""
+    problem, theta = out["problem"], out["theta"]
     if problem.mode == "time":
         for r in out["runs"]:
             ax.plot(r.t, r.channels["force_N"][0], ".", ms=1.5, color=MASS_CMAP(norm(r.load)),
@@ -118,7 +112,11 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
         ax.set_xlabel(YLABEL)
         ax.set_ylabel("weighted residual (data - model) / sigma")
         ax.set_title("(b) residuals in v(F)" if problem.mode == "plane" else "(b) residuals")
-    ax = axes[2]
+
+
+def _panel_hill(ax, name, t, theta, points, fits, F_max_N, qrm):
+    """(c) extracted points, the naive hyperbola through them, the fitted model's isotonic
+    curve and the kappa_v = 1 spring-mass line of the fitted k_SE (Eq. A11)."""
     if qrm:
         vp, Fp = -points["v_max_m_s"].to_numpy(), points["force_at_vmax_N"].to_numpy()
         ax.plot(vp, Fp, "x", color="k", ms=7, label=r"data: $v_\mathrm{max}$, $F$ there")
@@ -151,6 +149,10 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     ax.set_ylabel(YLABEL)
     ax.set_title("(c) what the data say about the Hill curve")
     ax.legend(fontsize=7, loc="upper right")
+
+
+def _parameter_box(ax, out, t):
+    """The fitted parameters with their CIs (or why not determined) and reduced chi^2."""
     rc = out["redchi"]
     lines = []
     for n in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "F_max_N"):
@@ -164,6 +166,23 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
             fontsize=7, family="monospace",
             bbox={"fc": "white", "ec": GREY if out["trusted"] else RED})
+
+
+def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
+    """(a) the data's trajectories and the fitted model's in the F-v plane; (b) force over
+    time (time-less data: the model's v(F) residual); (c) extracted points, the naive
+    kappa_v = 0 hyperbola through them, the fitted model's isotonic (kappa_v = 0) curve and
+    the kappa_v = 1 spring-mass line of the fitted k_SE (Eq. A11)."""
+    table = out["table"]
+    t = table.set_index("parameter")
+    theta = out["theta"]
+    qrm = load_name == "mass_kg"
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0))
+    norm = _mass_colours(np.array([r.load for r in out["runs"]]))
+    _panel_trajectories(axes[0], out, curves, points, theta, F_max_N, norm, qrm)
+    _panel_force_or_residuals(axes[1], out, curves, points, norm)
+    _panel_hill(axes[2], name, t, theta, points, fits, F_max_N, qrm)
+    _parameter_box(axes[2], out, t)
     head = summary_sentence(name, table, fits, "qrm" if qrm else "qrf")
     import textwrap
 

@@ -614,11 +614,9 @@ def mode_of(ds):
     return "time" if ds.kind == "recordings" or "time_s" in ds.columns else "plane"
 
 
-def analyse(ds, points, r_squared_min):
-    """The structure table (one row per quantity, COLUMNS plus quality columns), the fitted
-    model's curves for the figure and a summary dict."""
-    from .fit import fit_quality
-
+def _fit_dataset(ds, points):
+    """Observations, model problem (mode, time grid), start values, sensitivities and the
+    least-squares fit of one dataset.  Returns (problem, res, bounds, vary, sens, noise_known)."""
     mode = mode_of(ds)
     runs = observations(ds, points)
     noise_known = not (mode == "qrf" and not np.isfinite(runs[0].channels["velocity_m_s"][1]))
@@ -636,6 +634,13 @@ def analyse(ds, points, r_squared_min):
     start, sens, seen = start_and_sensitivities(problem, theta0, bounds)
     vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
     res = fit(problem, start, vary, bounds)
+    return problem, res, bounds, vary, sens, noise_known
+
+
+def _goodness(problem, res, bounds, vary, r_squared_min):
+    """n, p, reduced chi^2, weighted R^2 (y2 offsets profiled out), fit_quality, sigma."""
+    from .fit import fit_quality
+
     n, p = problem.n_obs, len(res["idx"]) + problem.n_nuisance
     redchi = res["chisqr"] / max(n - p, 1)
     data = problem.data_vector()
@@ -646,6 +651,23 @@ def analyse(ds, points, r_squared_min):
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
     vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
     quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
+    return n, p, redchi, r2, quality, sig
+
+
+def _undetermined_reason(name, status, determined, vary):
+    if name == "F_max_N" and not vary[3]:
+        return "not fitted: fixed at dataset.yaml F_max_N (structure_free_F_max: false)"
+    if status == "not varied":
+        return "zero sensitivity: these data cannot see it"
+    return "" if determined else f"95 % interval {status}"
+
+
+def analyse(ds, points, r_squared_min):
+    """The structure table (one row per quantity, COLUMNS plus quality columns), the fitted
+    model's curves for the figure and a summary dict."""
+    problem, res, bounds, vary, sens, noise_known = _fit_dataset(ds, points)
+    mode, runs = problem.mode, problem.runs
+    n, p, redchi, r2, quality, sig = _goodness(problem, res, bounds, vary, r_squared_min)
     reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
     corr = correlation_factor(problem, res["r"])
     if not noise_known:
@@ -665,14 +687,7 @@ def analyse(ds, points, r_squared_min):
     rows = []
     for q, name in enumerate(QUANTITIES):
         lo, hi, status = cis[q]
-        fixed = name == "F_max_N" and not vary[3]
         determined = status == "ok" and np.isfinite(lo) and np.isfinite(hi)
-        if fixed:
-            reason = "not fitted: fixed at dataset.yaml F_max_N (structure_free_F_max: false)"
-        elif status == "not varied":
-            reason = "zero sensitivity: these data cannot see it"
-        else:
-            reason = "" if determined else f"95 % interval {status}"
         rows.append({  # not determined: no number claimed (fit_value keeps the fit's value)
             "parameter": name,
             "estimate": float(qv[q]) if determined else np.nan,
@@ -681,7 +696,7 @@ def analyse(ds, points, r_squared_min):
             "ci_high": float(hi) if determined else np.nan,
             "determined": bool(determined),
             "trusted": bool(trusted),
-            "undetermined_reason": reason,
+            "undetermined_reason": _undetermined_reason(name, status, determined, vary),
             "sensitivity": float(sens[_substituted(q)]),
             "fit_value": float(qv[q]),
             "redchi": float(redchi_reported),
