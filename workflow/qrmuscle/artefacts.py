@@ -33,11 +33,11 @@ SCHEMA_VERSIONS = {
     "sim_qrm_points": 2,  # 2: peak_kind column (minimum | overdamped)
     "sim_qrm_convergence": 1,
     "sim_kappa_points": 1,
-    "hw_qrf_recordings": 2,  # 2: seed column (one block per report seed)
-    "hw_qrm_recordings": 2,  # 2: seed column
-    "hw_qrf_points": 2,  # 2: seed column
-    "hw_qrm_points": 3,  # 2: peak_kind column (minimum | overdamped); 3: seed column
-    "hw_kappa_points": 3,  # 2: hyperbola_residual column; 3: seed column
+    "hw_qrf_recordings": 3,  # 2: seed column (one block per report seed); 3: motor_saturated, damping_at_floor
+    "hw_qrm_recordings": 3,  # 2: seed column; 3: motor_saturated, damping_at_floor
+    "hw_qrf_points": 3,  # 2: seed column; 3: saturation counts, negative_tension
+    "hw_qrm_points": 4,  # 2: peak_kind (minimum | overdamped); 3: seed; 4: saturation, negative_tension
+    "hw_kappa_points": 4,  # 2: hyperbola_residual column; 3: seed column; 4: negative_tension
     "calibration": 1,
     "fits": 1,
     "seed_fits": 1,

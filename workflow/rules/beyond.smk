@@ -34,7 +34,7 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            manifold=config["beyond"]["manifold"],
+            manifold=lambda w: study_config(config, w.muscle, "manifold"),
             t_release_s=config["t_release_s"],
             solver=config["solver"],
             model=config["model"],
@@ -55,11 +55,11 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            identifiability=config["beyond"]["identifiability"],
+            identifiability=lambda w: study_config(config, w.muscle, "identifiability"),
             r_squared_min=config["fit"]["r_squared_min"],
             t_release_s=config["t_release_s"],
             t_eval_s=config["qrf"]["t_eval_s"],
-            force_min_N=config["qrf"]["force_min_N"],
+            force_min_N=lambda w: muscle_force_min_N(config, w.muscle),
             solver=config["solver"],
             model=config["model"],
         script:
@@ -77,12 +77,13 @@ if "beyond" in config:
         conda:
             ENV
         params:
-            study=lambda w: config["beyond"][w.study],
+            study=lambda w: study_config(config, w.muscle, w.study),
             rig=config["hw"]["rig"],
+            scale_rig=config["hw"]["scale_rig"],
             # the former hw.seed: docs/beyond.md's design numbers stay (not a judged row)
             seed=config["calibration"]["seeds"][0],
             t_eval_s=config["qrf"]["t_eval_s"],
-            force_min_N=config["qrf"]["force_min_N"],
+            force_min_N=lambda w: muscle_force_min_N(config, w.muscle),
             extract=config["extract"],
             fit=config["fit"],
             model=config["model"],

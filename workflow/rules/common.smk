@@ -23,8 +23,11 @@ if _mismatch:
 from qrmuscle.config import (
     canonical_order,
     check_config,
+    muscle_force_min_N,
     muscle_hw_masses,
     muscle_masses,
+    muscle_qrf,
+    study_config,
 )
 
 check_config(config)

@@ -7,7 +7,7 @@ from qrmuscle import design
 from qrmuscle.artefacts import read_parquet, write_parquet
 from qrmuscle.config import rig_values
 from qrmuscle.pipeline import geometry_from, muscle_from_row
-from qrmuscle.rig import Rig
+from qrmuscle.rig import Rig, scale_to_muscle
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(
@@ -19,6 +19,8 @@ study = params.study
 par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, params.model["q_AE"])
 rig = Rig.from_config(rig_values(params.rig))
+if params.scale_rig:  # as the hardware rules: the paper's rig sized for this muscle
+    rig = scale_to_muscle(rig, muscle.F_max_N, muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m)
 protocol = {k: study[k] for k in ("qrf_record_after_s", "qrf_steps", "qrm_masses_kg", "repeats",
                                   "plant_step_s")}
 protocol.update(t_eval_s=params.t_eval_s, force_min_N=params.force_min_N)

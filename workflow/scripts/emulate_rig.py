@@ -6,7 +6,7 @@ import numpy as np
 from qrmuscle.artefacts import read_parquet, write_parquet
 from qrmuscle.config import qrf_forces_N, rig_values
 from qrmuscle.pipeline import geometry_from, muscle_from_row
-from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep
+from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep, scale_to_muscle
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "emulate_qrf", muscle="rat_gastrocnemius")
@@ -16,13 +16,17 @@ par = read_parquet(snakemake.input.parameters).iloc[0]
 muscle = muscle_from_row(par, params.model["q_AE"])
 geometry = geometry_from(params.model)
 rig = Rig.from_config(rig_values(params.rig))
+if params.scale_rig:  # the paper's rig sized for this muscle (rig.RIG_SCALING; 1.0 for the paper's)
+    rig = scale_to_muscle(rig, muscle.F_max_N, muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m,
+                          min(params.hw_masses_kg))
+    log.info("rig sized for %s: %s", muscle.name, rig)
 if params.kind == "qrf":
     forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
     table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"], params.t_release_s,
                          params.record_after_s, params.seeds)
     kind = "hw_qrf_recordings"
 else:
-    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.masses_kg), params.repeats,
+    table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.hw_masses_kg), params.repeats,
                          params.t_release_s, params.record_after_s, params.seeds)
     kind = "hw_qrm_recordings"
 log.info("%s: %d runs (%d seeds), %d samples", params.kind, int(table["run_id"].max()) + 1,
