@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from pipeline_helpers import REPO, make_workdir, planned_jobs, snakemake
-from qrmuscle import extract
+from qrmuscle import extract_trajectories
 from qrmuscle.external import ExternalDataError, analyse, load_all, load_dataset
 from qrmuscle.theory import G_M_S2, spring_mass_vmax_m_s
 
@@ -103,7 +103,7 @@ def test_fv_trajectories_recover_the_vertex(tmp_path, sign, with_time):
 def test_parabola_vertex_on_a_nonuniform_grid():
     x = np.array([0.0, 0.7, 1.0, 1.9, 3.0])
     y = 2.0 * (x - 1.234) ** 2 - 5.0
-    xs, ys = extract.parabola_vertex(x, y, int(np.argmin(y)))
+    xs, ys = extract_trajectories.parabola_vertex(x, y, int(np.argmin(y)))
     assert xs == pytest.approx(1.234, rel=1e-12) and ys == pytest.approx(-5.0, rel=1e-12)
 
 

@@ -1,4 +1,4 @@
-"""Extraction of operating points from recordings (qrmuscle.extract, the experimenter's view).
+"""Extraction of operating points from recordings (qrmuscle.extract_recordings, the experimenter's view).
 
 Known answers on synthetic 1 kHz recordings, no emulator involved.  The references are
 independent of scipy's Savitzky-Golay code: the filter is a local least-squares polynomial, so
@@ -22,7 +22,7 @@ import pytest
 import yaml
 from scipy.special import erf
 
-from qrmuscle import extract
+from qrmuscle import extract_common, extract_recordings
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3  # the rig records at 1 kHz
@@ -90,7 +90,7 @@ def test_filter_coefficients_are_the_least_squares_derivative(filt):
     # and scipy's filter as the library applies it is this linear filter
     t = ms_grid(0.0, 0.2)
     y = np.sin(40.0 * t) * 1e-2
-    _, v = extract.differentiate(y, DT, filt["velocity_window_s"], filt["velocity_polyorder"])
+    _, v = extract_recordings.differentiate(y, DT, filt["velocity_window_s"], filt["velocity_polyorder"])
     ref = ls_velocity(y, c)
     ok = np.isfinite(ref)
     np.testing.assert_allclose(v[ok], ref[ok], rtol=0, atol=1e-12)
@@ -107,7 +107,7 @@ def test_quantised_ramp_gives_its_velocity(filt, v_m_s):
     y0 = 0.15
     y2 = quantise(y0 + v_m_s * np.maximum(t, 0.0), Q_Y2)
     F = np.full(t.size, 3.0)
-    pts = extract.recordings_qrf_points(qrf_table(t, y2, F), 0.5, filt)
+    pts = extract_recordings.recordings_qrf_points(qrf_table(t, y2, F), 0.5, filt)
     assert len(pts) == 1 and pts["F_ext_N"].iloc[0] == 3.0
     c = ls_derivative_coeffs(window_samples(filt), filt["velocity_polyorder"], DT)
     bound = 0.5 * Q_Y2 * np.abs(c).sum()  # 1.87 mm/s for 11 samples, cubic
@@ -118,7 +118,7 @@ def test_quantised_ramp_gives_its_velocity(filt, v_m_s):
     else:
         assert abs(err) <= bound
         # the bound is what the filter does to this staircase at every sample
-        _, v = extract.differentiate(y2, DT, filt["velocity_window_s"], filt["velocity_polyorder"])
+        _, v = extract_recordings.differentiate(y2, DT, filt["velocity_window_s"], filt["velocity_polyorder"])
         late = t > 0.05
         assert np.max(np.abs(v[late] - v_m_s)) <= bound
         assert np.max(np.abs(v[late] - v_m_s)) > 0.1 * bound  # quantisation is visible
@@ -128,8 +128,8 @@ def test_quantised_ramp_gives_its_velocity(filt, v_m_s):
 def test_qrf_point_needs_a_sample_at_t_eval(filt):
     t = ms_grid(-0.1, 0.3)
     tab = qrf_table(t, 0.15 - 0.01 * np.maximum(t, 0), np.full(t.size, 3.0))
-    with pytest.raises(extract.ExtractionError, match="t = 0.5 s"):
-        extract.recordings_qrf_points(tab, 0.5, filt)
+    with pytest.raises(extract_common.ExtractionError, match="t = 0.5 s"):
+        extract_recordings.recordings_qrf_points(tab, 0.5, filt)
 
 
 # --- a known damped oscillation (QR_M) --------------------------------------------------------
@@ -200,7 +200,7 @@ def test_damped_oscillation_vmax_known_answer(filt, quantised):
     if quantised:
         y2 = quantise(y2, Q_Y2)
     F = 2.0 + 3.0 * t  # a polynomial passes the filter unchanged: F at v_max is exact
-    pts = extract.recordings_qrm_points(qrm_table(t, y2, F), filt, 0.2)
+    pts = extract_recordings.recordings_qrm_points(qrm_table(t, y2, F), filt, 0.2)
     p = pts.iloc[0]
     c = ls_derivative_coeffs(window_samples(filt), filt["velocity_polyorder"], DT)
     h = (c.size - 1) // 2
@@ -242,7 +242,7 @@ def test_larger_second_maximum_is_v_max(filt, a1, a2, rank):
     t = ms_grid(-0.1, 0.5)
     y2 = quantise(two_peak_y2(t, a1, a2), Q_Y2)
     y1 = 0.3 * (y2 - 0.15) + 0.101  # v1 = 0.3 v2 exactly (a linear filter): kappa_v = 0.7
-    pts = extract.recordings_qrm_points(qrm_table(t, y2, np.full(t.size, 1.0), y1=y1), filt, 0.1)
+    pts = extract_recordings.recordings_qrm_points(qrm_table(t, y2, np.full(t.size, 1.0), y1=y1), filt, 0.1)
     p = pts.iloc[0]
     c = ls_derivative_coeffs(window_samples(filt), filt["velocity_polyorder"], DT)
     v_ref = ls_velocity(two_peak_y2(t, a1, a2), c)  # filter on the exact samples
@@ -267,7 +267,7 @@ def test_kappa_points_of_a_known_gearing(filt):
     y1 = 0.101 - 0.1 * (tp - tp**2 / (2.0 * T))
     F = 4.0 + 2.0 * t
     tab = qrm_table(t, y2, F, y1=y1)
-    kp = extract.recordings_kappa_points(tab, filt, [0.25, 0.5, 0.75], 1e-4)
+    kp = extract_recordings.recordings_kappa_points(tab, filt, [0.25, 0.5, 0.75], 1e-4)
     assert list(kp["kappa_target"]) == [0.25, 0.5, 0.75]
     assert list(kp["crossing"]) == [0, 0, 0]
     np.testing.assert_allclose(kp["time_s"], [0.25, 0.5, 0.75], atol=1e-9)
@@ -278,4 +278,4 @@ def test_kappa_points_of_a_known_gearing(filt):
 def test_kappa_crossing_on_a_sample_is_found_once():
     """A crossing that lands exactly on a sample counts once; touching zero is no crossing."""
     g = np.array([2.0, 1.0, 0.0, -1.0, -2.0, 0.0, -1.0, 0.0, 0.0, 3.0])
-    np.testing.assert_array_equal(np.nonzero(extract._sign_changes(g))[0], [2, 8])
+    np.testing.assert_array_equal(np.nonzero(extract_recordings._sign_changes(g))[0], [2, 8])

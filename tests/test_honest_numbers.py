@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from qrmuscle import extract, figures, fit, protocols, reproduction as rp, rig as rigmod, theory
+from qrmuscle import extract_recordings, figures, fit, protocols, reproduction as rp, rig as rigmod, theory
 from qrmuscle.config import ConfigError, check_config, qrf_forces_N, rig_values
 from qrmuscle.pipeline import geometry_from, muscle_from_row, parameters_row
 
@@ -138,15 +138,15 @@ def test_config_report_and_calibration_seeds_disjoint():
 
 def test_peak_thresholds_come_from_the_config():
     cfg = default_config()["extract"]
-    assert cfg["peak_rel_height"] == extract.PEAK_REL_HEIGHT == 0.5
-    assert cfg["peak_rel_prominence"] == extract.PEAK_REL_PROMINENCE == 0.1
+    assert cfg["peak_rel_height"] == extract_recordings.PEAK_REL_HEIGHT == 0.5
+    assert cfg["peak_rel_prominence"] == extract_recordings.PEAK_REL_PROMINENCE == 0.1
     t = np.arange(-0.01, 0.2, 1e-3)
     v2 = np.where(t > 0, -(np.exp(-((t - 0.03) / 0.01) ** 2)
                            + 0.6 * np.exp(-((t - 0.09) / 0.01) ** 2)), 0.0)
     sig = {"t": t, "v2": v2, "F": np.zeros_like(t)}
-    assert extract.recorded_qrm_point(sig, 0.02, "x", cfg)["n_maxima"] == 2
+    assert extract_recordings.recorded_qrm_point(sig, 0.02, "x", cfg)["n_maxima"] == 2
     strict = dict(cfg, peak_rel_height=0.7)  # the second maximum (0.6) no longer counts
-    assert extract.recorded_qrm_point(sig, 0.02, "x", strict)["n_maxima"] == 1
+    assert extract_recordings.recorded_qrm_point(sig, 0.02, "x", strict)["n_maxima"] == 1
 
 
 # --- a muscle the rig cannot fit ------------------------------------------------------------
@@ -164,8 +164,8 @@ def stiff_geared_fits():
     F = qrf_forces_N(m.F_max_N, 0.2, 8)
     a, _ = rigmod.qrf_sweep(m, g, rig, F, 2, 1.0, 0.6, [1, 2])
     b, _ = rigmod.qrm_sweep(m, g, rig, [0.1, 0.3, 0.5, 0.7, 0.9], 1, 1.0, 1.0, [1, 2])
-    pf = extract.recordings_qrf_points(pd.DataFrame(a), 0.5, cfg["extract"])
-    pm = extract.recordings_qrm_points(pd.DataFrame(b), cfg["extract"], 0.2)
+    pf = extract_recordings.recordings_qrf_points(pd.DataFrame(a), 0.5, cfg["extract"])
+    pm = extract_recordings.recordings_qrm_points(pd.DataFrame(b), cfg["extract"], 0.2)
     return par, pf, pm, fit.seed_fit_table({"hw_qrf": pf, "hw_qrm": pm}, par, cfg["fit"]), cfg
 
 

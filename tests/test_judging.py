@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from qrmuscle import calibrate, reproduction as rp
+from qrmuscle import calibrate, report_format, reproduction as rp
 from qrmuscle.calibrate import TARGETS
 
 FIT_COLS = ("D_PDE_max_N_s_m", "R_PDE", "r_squared")
@@ -136,7 +136,7 @@ def test_no_trusted_seed_says_not_trusted_instead_of_a_number():
         assert not row["within"] and np.isnan(row["reproduced_value"])
         assert row["value_text"] == "not trusted: R^2 = -2.3 <= 0.5"
         assert row["n_seeds"] == 0 and row["fraction_within"] == 0.0
-    assert "not trusted: R^2 = -2.3 <= 0.5" in rp.markdown_body(t.reset_index())
+    assert "not trusted: R^2 = -2.3 <= 0.5" in report_format.markdown_body(t.reset_index())
 
 
 @pytest.mark.parametrize("kappa, within", [(0.8056, False), (0.81, False), (0.8101, True),
@@ -187,12 +187,12 @@ def test_kinds_and_counts_identities_never_counted():
     fig5 = t[t["quantity"].str.contains("two velocity maxima|step")]
     assert (fig5["note"].str.startswith("calibrated")).all()
     rep = t[t["kind"] == "reproduction"]
-    line = rp.count_line(t)
+    line = report_format.count_line(t)
     assert line.startswith(f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**")
     # an identity that fails does not change the count of reproductions
     t2 = t.copy()
     t2.loc[t2["kind"] == "identity", "within"] = False
-    assert rp.count_line(t2).split(";")[0] == line.split(";")[0]
+    assert report_format.count_line(t2).split(";")[0] == line.split(";")[0]
     non_hw = t[~t["source"].str.startswith("hw/")]
     assert (non_hw["n_seeds"] == 1).all()
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from qrmuscle import extract, protocols, sweep
+from qrmuscle import extract_recordings, extract_sim, protocols, sweep
 from qrmuscle.pipeline import muscle_from_row, parameters_row
 from qrmuscle.records import qrm_event_table, qrm_trajectory_table
 from qrmuscle.theory import G_M_S2, hyperbola_velocity_m_s
@@ -30,7 +30,7 @@ def _points(muscle, masses, solver=protocols.Solver()):
     tr = pd.DataFrame(qrm_trajectory_table(res))
     row = {"F_max_N": muscle.F_max_N, "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m,
            "R_PDE": muscle.R_PDE}
-    return extract.qrm_points(ev, tr, row, muscle.name, CONV_TOL), res
+    return extract_sim.qrm_points(ev, tr, row, muscle.name, CONV_TOL), res
 
 
 @pytest.mark.parametrize("name", sorted(OVERDAMPED))
@@ -74,10 +74,10 @@ def test_the_rat_keeps_its_velocity_minima():
 
 
 def test_peak_kind_rule():
-    assert extract.peak_kind([], -0.1) == ("overdamped", -1)
-    assert extract.peak_kind([-0.05, -0.2, -0.15], -0.1) == ("minimum", 1)
+    assert extract_sim.peak_kind([], -0.1) == ("overdamped", -1)
+    assert extract_sim.peak_kind([-0.05, -0.2, -0.15], -0.1) == ("minimum", 1)
     # a shallow minimum slower than the end point: the approach's limit is faster
-    assert extract.peak_kind([-0.05], -0.1) == ("overdamped", -1)
+    assert extract_sim.peak_kind([-0.05], -0.1) == ("overdamped", -1)
 
 
 def _recording(v2_of_t, t1_s=0.6):
@@ -104,8 +104,8 @@ def test_recorded_monotone_approach_is_overdamped_and_an_oscillation_a_minimum()
         tc = np.clip(t, 0, None)
         return np.where(t > 0, v_ss * (1 - np.exp(-20 * tc) * np.cos(2 * np.pi * 18 * tc)), 0.0)
 
-    p_mono = extract.recordings_qrm_points(_recording(mono), FILT, 0.2).iloc[0]
-    p_osc = extract.recordings_qrm_points(_recording(osc), FILT, 0.2).iloc[0]
+    p_mono = extract_recordings.recordings_qrm_points(_recording(mono), FILT, 0.2).iloc[0]
+    p_osc = extract_recordings.recordings_qrm_points(_recording(osc), FILT, 0.2).iloc[0]
     assert p_mono["peak_kind"] == "overdamped"
     assert p_mono["v_max_m_s"] == pytest.approx(v_ss, rel=1e-6)
     assert p_osc["peak_kind"] == "minimum" and p_osc["t_vmax_s"] < 0.1

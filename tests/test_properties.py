@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from qrmuscle import extract, fit, protocols
+from qrmuscle import extract_common, extract_sim, fit, protocols
 from qrmuscle.benchmark import _qrm_rhs_float, _scalar_constants, reference_vmax_m_s
 from qrmuscle.config import qrf_forces_N
 from qrmuscle.pipeline import muscle_from_row, parameters_row
@@ -62,15 +62,15 @@ def chain(row, muscle):
     forces = qrf_forces_N(muscle.F_max_N, 0.02 * muscle.F_max_N, 6)
     qrf = protocols.simulate_qrf(muscle, geo, SOLVER, forces, T_RELEASE_S, 0.5, 0.5,
                                  dt_pre_s=T_RELEASE_S)
-    qrf_pts = extract.qrf_points(pd.DataFrame(qrf_trajectory_table(
+    qrf_pts = extract_sim.qrf_points(pd.DataFrame(qrf_trajectory_table(
         qrf, protocols.lane_params(muscle, geo, forces.size))), 0.5, "box")
     masses = FRACTIONS * muscle.F_max_N / G_M_S2
     res = protocols.simulate_qrm(muscle, geo, SOLVER, masses, T_RELEASE_S, 1e-3, KAPPA_TARGETS,
                                  CONV_TOL, T_MAX_S, T_RELEASE_S)
     ev = pd.DataFrame(qrm_event_table(res, KAPPA_TARGETS))
     tr = pd.DataFrame(qrm_trajectory_table(res))
-    qrm_pts = extract.qrm_points(ev, tr, row, "box", CONV_TOL)
-    kap = extract.kappa_points(ev, row, 1e-9)
+    qrm_pts = extract_sim.qrm_points(ev, tr, row, "box", CONV_TOL)
+    kap = extract_sim.kappa_points(ev, row, 1e-9)
     fits = fit.fit_table({"sim_qrf": qrf_pts, "sim_qrm": qrm_pts}, row, CFG["fit"])
     return qrf_pts, qrm_pts, kap, fits, res
 
@@ -82,7 +82,7 @@ def test_chain_gives_identities_or_a_named_error(c):
     row, muscle = muscle_of(c)
     try:
         qrf_pts, qrm_pts, kap, fits, _ = chain(row, muscle)
-    except (protocols.SimulationError, extract.ExtractionError, ValueError) as e:
+    except (protocols.SimulationError, extract_common.ExtractionError, ValueError) as e:
         assert NAMED.search(str(e)), f"error names nothing to change: {e}"
         return
     F_max, D, R = row["F_max_N"], row["D_PDE_max_N_s_m"], row["R_PDE"]
@@ -143,7 +143,7 @@ def test_vmax_agrees_with_a_tight_reference(name):
     res = protocols.simulate_qrm(muscle, protocols.Geometry(), SOLVER, masses, T_RELEASE_S,
                                  1e-3, [], CONV_TOL, T_MAX_S, T_RELEASE_S)
     ev = pd.DataFrame(qrm_event_table(res, []))
-    pts = extract.qrm_points(ev, pd.DataFrame(qrm_trajectory_table(res)), row, name, CONV_TOL)
+    pts = extract_sim.qrm_points(ev, pd.DataFrame(qrm_trajectory_table(res)), row, name, CONV_TOL)
     for i, p in pts.iterrows():
         ref = _reference_v(muscle, res.state_release[i], masses[i], p["peak_kind"],
                            p["t_vmax_s"], p["t_end_s"])

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from qrmuscle.artefacts import read_parquet
-from qrmuscle.reproduction import markdown_body
+from qrmuscle.report_format import markdown_body
 
 from pipeline_helpers import REPO, default_config, make_workdir, snakemake
 

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from qrmuscle import extract, protocols, rig, theory
+from qrmuscle import extract_recordings, protocols, rig, theory
 from qrmuscle.artefacts import read_parquet, sha256_file, write_parquet
 
 REPO = Path(__file__).resolve().parents[1]
@@ -109,7 +109,7 @@ def test_ideal_rig_qrm_vmax_converges_to_the_model(muscle, geometry, filt):
     t_rel = 0.2
     ideal = rig.Rig(control_rate_Hz=20000.0, substeps=8, **IDEAL)
     table, rec = rig.qrm_sweep(muscle, geometry, ideal, masses, 1, t_rel, 0.07, seed=1)
-    pts = extract.recordings_qrm_points(at_1kHz(table), filt, 0.02)
+    pts = extract_recordings.recordings_qrm_points(at_1kHz(table), filt, 0.02)
     sim = protocols.simulate_qrm(muscle, geometry, protocols.Solver(), masses, t_rel, 1e-3,
                                  [0.5])
     v_model = model_vmax(sim)
@@ -141,7 +141,7 @@ def test_ideal_rig_qrf_velocity_converges_to_the_model(muscle, geometry, filt):
                     **{**IDEAL, "se_damping_N_s_m": 3.0, "carriage_mass_kg": 1e-3,
                        "wire_stiffness_N_m": 1e6, "velocity_filter_Hz": 2000.0})
     table, _ = rig.qrf_sweep(muscle, geometry, ideal, forces, 1, t_rel, 0.52, seed=1)
-    pts = extract.recordings_qrf_points(at_1kHz(table), 0.5, filt)
+    pts = extract_recordings.recordings_qrf_points(at_1kHz(table), 0.5, filt)
     sim = protocols.simulate_qrf(muscle, geometry, protocols.Solver(), forces, t_rel, 0.5, 1e-3)
     print("QR_F v rig/model - 1:", pts["velocity_m_s"].to_numpy() / sim.velocity_m_s - 1.0)
     np.testing.assert_allclose(pts["velocity_m_s"], sim.velocity_m_s, rtol=1e-3)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import extract, fit, rig as rigmod
+from . import extract_recordings, fit, rig as rigmod
 
 # paper value, acceptance band (issue 3, from the paper's Sect. 3.1-3.2)
 TARGETS = {
@@ -57,8 +57,8 @@ def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeat
                                 qrm_after_s, seed)
     import pandas as pd
 
-    pf = extract.recordings_qrf_points(pd.DataFrame(rec_f), t_eval_s, filt)
-    pm = extract.recordings_qrm_points(pd.DataFrame(rec_m), filt, conv_window_s)
+    pf = extract_recordings.recordings_qrf_points(pd.DataFrame(rec_f), t_eval_s, filt)
+    pm = extract_recordings.recordings_qrm_points(pd.DataFrame(rec_m), filt, conv_window_s)
     par = {"F_max_N": muscle.F_max_N, "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m,
            "R_PDE": muscle.R_PDE}
     fits = fit.fit_table({"hw_qrf": pf, "hw_qrm": pm}, par, fit_cfg).set_index("dataset")

@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from . import extract, fit
+from . import extract_common, extract_recordings, fit
 from .config import qrf_forces_N
 from .rig import _seeded_rng, emulate, recording_table
 
@@ -172,12 +172,13 @@ def run_rate(level_list, rate_Hz, muscle, geometry, rig, protocol, filt, fit_cfg
             where = f"design {rate_Hz:g} Hz setting {i} QR_{kind[-1].upper()}"
             try:  # a level whose recordings give no points is a flagged row, not a failed run
                 if kind == "qrf":
-                    pts = extract.recordings_qrf_points(runs, protocol["t_eval_s"], filt, where)
+                    pts = extract_recordings.recordings_qrf_points(runs, protocol["t_eval_s"],
+                                                                   filt, where)
                 else:
-                    pts = extract.recordings_qrm_points(runs, filt,
-                                                        filt["convergence_window_s"], where)
+                    pts = extract_recordings.recordings_qrm_points(
+                        runs, filt, filt["convergence_window_s"], where)
                 f = fit.fit_table({f"hw_{kind}": pts}, par, fit_cfg).iloc[0].to_dict()
-            except extract.ExtractionError as e:
+            except extract_common.ExtractionError as e:
                 f = {c: np.nan for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared", "D_stderr",
                                          "R_stderr")}
                 f.update(n_points=0, trusted=False, trust_reason=f"no points: {e}")

@@ -9,8 +9,9 @@ dataset, the file, the column (or dataset.yaml key) and the row.
 
 ``analyse`` then takes the runs through the same code as the emulated hardware: recordings
 become the recording table of ``{muscle}/hw/qrm_recordings.parquet`` and go through
-``extract.recordings_qrm_points`` / ``recordings_qrf_points`` / ``recordings_kappa_points``;
-force-velocity trajectories go through ``extract.trajectory_vmax_point`` /
+``extract_recordings.recordings_qrm_points`` / ``recordings_qrf_points`` /
+``recordings_kappa_points``;
+force-velocity trajectories go through ``extract_trajectories.trajectory_vmax_point`` /
 ``trajectory_qrf_point``; the fits are ``fit.fit_table`` (Eq. 7, kappa_v = 0, F_AE,max fixed,
 and a second row with F_AE,max free, as for the hardware).
 """
@@ -397,7 +398,7 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
     """points, fits, kappa_points and kappa_trajectories (kappa_v(t) after release; both None
     unless QR_M recordings with y1) and the curves to draw (filtered recordings or the
     trajectories), all shortening negative."""
-    from . import extract
+    from . import extract_common, extract_recordings, extract_trajectories
     from .fit import fit_table, force_velocity, hyperbola_start
 
     table = run_table(ds)
@@ -408,18 +409,19 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
         if ds.kind == "recordings":
             for run_id, run in table.groupby("run_id", sort=True):  # name the file on failure
                 try:
-                    extract.run_signals(run, extract_cfg, where)
-                except extract.ExtractionError as e:
-                    raise extract.ExtractionError(f"{where} run_id={run_id}: {e}") from e
+                    extract_recordings.run_signals(run, extract_cfg, where)
+                except extract_common.ExtractionError as e:
+                    raise extract_common.ExtractionError(f"{where} run_id={run_id}: {e}") from e
             if ds.protocol == "qrm":
-                pts = extract.recordings_qrm_points(
+                pts = extract_recordings.recordings_qrm_points(
                     table, extract_cfg, extract_cfg["convergence_window_s"], where=where)
                 if ds.has_kappa:
-                    kappa = extract.recordings_kappa_points(
+                    kappa = extract_recordings.recordings_kappa_points(
                         table, extract_cfg, kappa_targets, kappa_min_speed_m_s, where=where)
             else:
-                pts = extract.recordings_qrf_points(table, t_eval, extract_cfg, where=where)
-            curves = extract.recordings_signals(
+                pts = extract_recordings.recordings_qrf_points(table, t_eval, extract_cfg,
+                                                               where=where)
+            curves = extract_recordings.recordings_signals(
                 table, extract_cfg, where=where,
                 kappa_min_speed_m_s=kappa_min_speed_m_s if ds.has_kappa else None)
         else:
@@ -429,15 +431,15 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
                 t = g["time_s"].to_numpy() if "time_s" in g else None
                 v, F = g["velocity_m_s"].to_numpy(), g["force_N"].to_numpy()
                 if ds.protocol == "qrm":
-                    p = extract.trajectory_vmax_point(v, F, t, where=w)
+                    p = extract_trajectories.trajectory_vmax_point(v, F, t, where=w)
                     p.pop("i_vmax")
                 else:
-                    p = extract.trajectory_qrf_point(t, v, F, t_eval, where=w)
+                    p = extract_trajectories.trajectory_qrf_point(t, v, F, t_eval, where=w)
                 rows.append({"run_id": run_id, ds.load_name: float(g[ds.load_name].iloc[0]),
                              "repeat": int(g["repeat"].iloc[0]), **p})
             pts = pd.DataFrame(rows)
             curves = table.drop(columns=[c for c in ("y1_m", "y2_m") if c in table])
-    except extract.ExtractionError as e:
+    except extract_common.ExtractionError as e:
         raise _as_external(ds, e) from e
     pts = pts.rename(columns={"run_id": "file"})
     if ds.protocol == "qrm":

@@ -208,3 +208,73 @@ def external_fv(name, curves, points, fits, F_max_N, load_name, k_SE_N_m=None,
     ax.set_xlim(0, vmax)
     ax.set_ylim(0, 1.15 * F_max_N)
     return fig
+
+
+# --- the registry: figure name -> function(inputs, params) -> Figure ------------------------
+# ``inputs``: the rule's input tables by name (``parameters``: the muscle's one-row table);
+# ``params``: the rule's params (a mapping or Snakemake's Params).  The rule script
+# (plot_figure.py) looks its rule's ``params.figure`` up here.
+
+
+def _parameters(inputs):
+    return inputs["parameters"].iloc[0].to_dict()
+
+
+def _hw_fit(inputs, dataset):
+    """The fits.parquet row of ``dataset`` (hw_qrf, hw_qrm) as a dict, None without one."""
+    fits = inputs.get("fits")
+    if fits is None:
+        return None
+    fits = fits.set_index("dataset")
+    return fits.loc[dataset].to_dict() if dataset in fits.index else None
+
+
+def _draw_fig3(inputs, params):
+    return fig3_qrf(_parameters(inputs), inputs["sim_qrf"], inputs.get("hw_qrf"),
+                    _hw_fit(inputs, "hw_qrf"))
+
+
+def _draw_fig4(inputs, params):
+    return fig4_qrm(_parameters(inputs), inputs["sim_qrm"], inputs.get("hw_qrm"),
+                    _hw_fit(inputs, "hw_qrm"))
+
+
+def _draw_fig5(inputs, params):
+    """One run per mass (repeat 0 of the first seed), filtered as the extraction filters."""
+    import pandas as pd
+
+    from .extract_recordings import recordings_signals
+
+    rec, pts = inputs["recordings"], inputs["hw_qrm"]
+    first = {"repeat": 0, "seed": rec["seed"].min()} if "seed" in rec else {"repeat": 0}
+    rec = rec[(rec[list(first)] == pd.Series(first)).all(axis=1)]
+    pts = pts[(pts[list(first)] == pd.Series(first)).all(axis=1)]
+    sig = recordings_signals(rec, params["extract"])
+    return fig5_hw_trajectories(_parameters(inputs), sig, pts)
+
+
+def _draw_fig6(inputs, params):
+    return fig6_sim_trajectories(_parameters(inputs), inputs["trajectories"], inputs["sim_qrm"])
+
+
+def _draw_fig7(inputs, params):
+    par, traj = _parameters(inputs), inputs["trajectories"]
+    F_s0 = float(traj.loc[traj["time_s"] == 0.0, "force_N"].iloc[0])
+    return fig7_kappa(par, traj, inputs["kappa_points"], F_s0, par["k_SE_N_m"],
+                      inputs.get("hw_kappa_points"))
+
+
+FIGURES = {
+    "fig3_qrf": _draw_fig3,
+    "fig4_qrm": _draw_fig4,
+    "fig5_hw_trajectories": _draw_fig5,
+    "fig6_sim_trajectories": _draw_fig6,
+    "fig7_kappa": _draw_fig7,
+}
+
+
+def draw(name, inputs, params):
+    """The registered figure ``name`` from its rule's inputs and params."""
+    if name not in FIGURES:
+        raise ValueError(f"unknown figure {name!r} (registered: {', '.join(FIGURES)})")
+    return FIGURES[name](inputs, params)

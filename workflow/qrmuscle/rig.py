@@ -268,6 +268,58 @@ def _coulomb_impulse(v, coulomb_N, mass_kg, h):
     return np.where(np.abs(v) <= dv, 0.0, v - np.sign(v) * dv)
 
 
+# The controller's floor of the commanded PDE damping, as a fraction of R_PDE D_PDE,max (Eq. 5
+# falls towards R D_max at F = 0; the floor keeps the emulated damper from vanishing), and the
+# wire's rest length (it only offsets y3).
+DAMPING_FLOOR_FRACTION = 0.05
+WIRE_REST_LENGTH_M = 0.5
+
+
+def _load_side(rig: Rig, load_kind, load, scatter):
+    """Mass m3 (kg), constant force (N, None: motor 2's lagged force), Coulomb (N) and viscous
+    (N s/m) friction of the load side per run: the weight over the wheel (QR_M) or motor 2
+    (QR_F).  ``scatter``: the seeded per-run friction variation."""
+    n = load.size
+    if load_kind == "qrm":
+        m3 = load + rig.wheel_mass_kg
+        F3_const = load * G_M_S2
+        # bearing friction and rope bending at the wheel grow with the rope load ~ M g
+        Fc3 = scatter(rig.wheel_friction_coefficient) * load * G_M_S2
+        c3 = np.zeros(n)
+    elif load_kind == "qrf":
+        m3 = np.full(n, rig.motor2_mass_kg)
+        F3_const = None
+        Fc3 = np.zeros(n)
+        c3 = scatter(rig.motor2_viscous_N_s_m)
+    else:
+        raise ValueError(f"unknown load kind {load_kind!r}")
+    return m3, F3_const, Fc3, c3
+
+
+def _sensors(rig: Rig, y1_start, y1, y2, F_true, noise_N):
+    """Readings at the start of a period: the rotary encoder's y1 (steps from the start), the
+    linear encoder's y2 and the noisy, quantised load cell (m, m, N)."""
+    q1, q2, qF = rig.encoder_step_m, rig.linear_encoder_resolution_m, rig.loadcell_resolution_N
+    y1m = y1_start - q1 * np.floor((y1_start - y1) / q1 + 1e-9)
+    y2m = q2 * np.floor(y2 / q2 + 1e-9)
+    Fm = F_true + noise_N
+    if qF > 0:
+        Fm = qF * np.round(Fm / qF)
+    return y1m, y2m, Fm
+
+
+def _command_N(muscle, F_AE, Fm, v_f, motor_force_max_N):
+    """The controller's AE + PDE force law from its own readings (Eqs. 4-6): the motor command
+    (N), whether it saturated, whether the damping was raised to the floor."""
+    d = pde_damping_N_s_m(Fm, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)  # Eq. 5
+    d_floor = DAMPING_FLOOR_FRACTION * muscle.R_PDE * muscle.D_PDE_max_N_s_m
+    floor_hit = d < d_floor
+    d = np.maximum(d, d_floor)
+    F_raw = F_AE + d * v_f
+    F_cmd = np.clip(F_raw, 0.0, motor_force_max_N)  # Eqs. 1, 4, 6
+    return F_cmd, (F_raw < 0.0) | (F_raw > motor_force_max_N), floor_hit
+
+
 def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng):
     """Run the rig for n conditions at once and return its 1 kHz recordings.
 
@@ -298,19 +350,7 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     m2 = rig.carriage_mass_kg
     k, l0 = muscle.k_SE_N_m, geometry.l_SE0_m
     c_se, kw, cw = rig.se_damping_N_s_m, rig.wire_stiffness_N_m, rig.wire_damping_N_s_m
-    if load_kind == "qrm":
-        m3 = load + rig.wheel_mass_kg
-        F3_const = load * G_M_S2
-        # bearing friction and rope bending at the wheel grow with the rope load ~ M g
-        Fc3 = scatter(rig.wheel_friction_coefficient) * load * G_M_S2
-        c3 = np.zeros(n)
-    elif load_kind == "qrf":
-        m3 = np.full(n, rig.motor2_mass_kg)
-        F3_const = None
-        Fc3 = np.zeros(n)
-        c3 = scatter(rig.motor2_viscous_N_s_m)
-    else:
-        raise ValueError(f"unknown load kind {load_kind!r}")
+    m3, F3_const, Fc3, c3 = _load_side(rig, load_kind, load, scatter)
     tau_i = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
     tau_2 = 1.0 / (2.0 * np.pi * rig.motor2_bandwidth_Hz)
     F_AE = ae_force_N(muscle.q_AE, muscle.F_max_N)  # Eq. 6
@@ -321,14 +361,13 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     v1 = np.zeros(n)
     y2 = np.full(n, geometry.l_CE_hold_m)
     v2 = np.zeros(n)
-    l_w0 = 0.5  # wire rest length (m); only offsets y3
+    l_w0 = WIRE_REST_LENGTH_M
     F3_initial = F3_const if F3_const is not None else load
     y3 = y2 + l_w0 + F3_initial / kw
     v3 = np.zeros(n)
     T = np.zeros(n)  # rope force of motor 1 (N)
     Fe = load.copy() if load_kind == "qrf" else np.zeros(n)  # motor 2 force, settled
 
-    q1, q2, qF = rig.encoder_step_m, rig.linear_encoder_resolution_m, rig.loadcell_resolution_N
     rec_y1 = np.empty((n, n_ticks))
     rec_y2 = np.empty((n, n_ticks))
     rec_F = np.empty((n, n_ticks))
@@ -361,11 +400,7 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
         t = time[i]
         # --- sensors (sampled at the start of the period) ---
         F_true = se_force(y1, v1, y2, v2)
-        y1m = y1_start - q1 * np.floor((y1_start - y1) / q1 + 1e-9)
-        y2m = q2 * np.floor(y2 / q2 + 1e-9)
-        Fm = F_true + noise[:, i]
-        if qF > 0:
-            Fm = qF * np.round(Fm / qF)
+        y1m, y2m, Fm = _sensors(rig, y1_start, y1, y2, F_true, noise[:, i])
         rec_y1[:, i], rec_y2[:, i], rec_F[:, i] = y1m, y2m, Fm
         true_y2[:, i], true_F[:, i] = y2, F_true
         if i == n_ticks - 1:
@@ -374,13 +409,8 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
         v_raw = np.zeros(n) if y1m_prev is None else (y1m - y1m_prev) / dt
         y1m_prev = y1m
         v_f = v_f + alpha * (v_raw - v_f)
-        d = pde_damping_N_s_m(Fm, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)  # Eq. 5
-        d_floor = 0.05 * muscle.R_PDE * muscle.D_PDE_max_N_s_m
-        floor_hit[:, i] = d < d_floor
-        d = np.maximum(d, d_floor)
-        F_raw = F_AE + d * v_f
-        F_cmd = np.clip(F_raw, 0.0, rig.motor_force_max_N)  # Eqs. 1, 4, 6
-        sat[:, i] = (F_raw < 0.0) | (F_raw > rig.motor_force_max_N)
+        F_cmd, sat[:, i], floor_hit[:, i] = _command_N(muscle, F_AE, Fm, v_f,
+                                                       rig.motor_force_max_N)
         # --- plant over one period: RK4 substeps, lags exact (inputs held, ZOH) ---
         for s in range(rig.substeps):
             ts = t + s * h

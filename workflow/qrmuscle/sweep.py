@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from . import model, qrm_kernel
-from .extract import PEAK_MINIMUM, PEAK_OVERDAMPED
+from .extract_common import PEAK_MINIMUM, PEAK_OVERDAMPED
 from .protocols import (SimulationError, isometric_prephase, lane_params, qrm_max_step_s,
                         qrm_stiff_lanes)
 from .stiffness import stiffness_message
@@ -153,7 +153,7 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
             f"atol={solver.atol:g} within {solver.max_steps} steps ({failed.size} such masses)")
     y_end, t_end = res["y_end"], res["t_end_s"]
     # v_max: the most negative velocity minimum, or the convergence point of a monotone
-    # (overdamped) approach, exactly as extract.peak_kind decides for simulate_qrm's events
+    # (overdamped) approach, exactly as extract_sim.peak_kind decides for simulate_qrm's events
     minimum = (res["n_velocity_minima"] > 0) & (res["y_vmax"][:, 2] <= y_end[:, 2])
     y_best = np.where(minimum[:, None], res["y_vmax"], y_end)
     t_best = np.where(minimum, res["t_vmax_s"], t_end)

@@ -1,7 +1,7 @@
 """Rules extract_hw_qrf, extract_hw_qrm: operating points from the rig's recordings only."""
 
 from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.extract import (
+from qrmuscle.extract_recordings import (
     recordings_kappa_points,
     recordings_qrf_points,
     recordings_qrm_points,

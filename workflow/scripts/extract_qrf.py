@@ -1,7 +1,7 @@
 """Rule extract_qrf: QR_F operating points, the velocity t_eval_s after release."""
 
 from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.extract import qrf_points
+from qrmuscle.extract_sim import qrf_points
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "extract_qrf", muscle="rat_gastrocnemius")

@@ -2,7 +2,7 @@
 tables for the Snakemake report (each with its provenance in a trailing comment)."""
 
 from qrmuscle.artefacts import read_parquet, write_text_artefact
-from qrmuscle.reproduction import html_table
+from qrmuscle.report_format import html_table
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "report_tables", muscle="rat_gastrocnemius")

@@ -3,12 +3,8 @@ hardware rows as medians over the report seeds; the per-seed table docs/calibrat
 
 from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact
 from qrmuscle.pipeline import muscle_from_row
-from qrmuscle.reproduction import (
-    markdown,
-    qrf_check,
-    reproduction_table,
-    seed_table_markdown,
-)
+from qrmuscle.report_format import markdown, seed_table_markdown
+from qrmuscle.reproduction import qrf_check, reproduction_table, seed_oscillations
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "reproduction", muscle="rat_gastrocnemius")
@@ -32,5 +28,7 @@ write_parquet(snakemake.output.table, table, prov(snakemake, "reproduction"))
 write_text_artefact(snakemake.output.markdown, markdown(table, snakemake.wildcards.muscle,
                                                 bool(table["paper_muscle"].all())),
                     prov(snakemake, "table_markdown"))
-write_text_artefact(snakemake.output.seeds, seed_table_markdown(inp["seed_fits"], inp["hw_qrm"]),
+seeds = sorted(inp["seed_fits"]["seed"].unique())
+write_text_artefact(snakemake.output.seeds,
+                    seed_table_markdown(inp["seed_fits"], seed_oscillations(inp["hw_qrm"], seeds)),
                     prov(snakemake, "table_markdown"))
