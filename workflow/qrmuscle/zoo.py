@@ -2,11 +2,11 @@
 
     .venv/bin/python -m qrmuscle.zoo results config/muscles_zoo.yaml docs/muscle_zoo.md
 
-(from any directory, the package installed by ``pip install -e .``) replaces the block
-between the ``ZOO_START`` and ``ZOO_END`` markers of the page with one row per muscle of the
-zoo file (and the default rat): derived R_PDE and D_PDE,max, kappa_v at v_max over the simulated QR_M masses,
-the Eq. 7 fits with their trust verdicts, the rig's saturation and negative-tension flags, and
-the muscle's CPU seconds summed over its jobs' Snakemake benchmark files.
+(from any directory, the package installed by ``pip install -e .``) replaces the block between
+the ``ZOO_START`` and ``ZOO_END`` markers of the page with one row per muscle of the zoo file
+(and the default rat): derived R_PDE and D_PDE,max, kappa_v at v_max over the simulated QR_M
+masses, the Eq. 7 fits with their trust verdicts, the rig's saturation and negative-tension
+flags, and the muscle's CPU seconds summed over its jobs' Snakemake benchmark files.
 """
 
 from __future__ import annotations
