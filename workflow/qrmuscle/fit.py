@@ -53,9 +53,11 @@ def _eq7_velocity(force_N, D_PDE_max_N_s_m, R_PDE, F_max_N, kappa_v):
     return hyperbola_velocity_m_s(force_N, F_max_N, D_PDE_max_N_s_m, R_PDE, kappa_v)  # Eq. 7
 
 
-def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bounds,
-                  r_squared_min, kappa_v=0.0, vary_F_max=False):
-    """Fit v(F) of Eq. 7 to operating points; D_PDE,max and R_PDE free within bounds.
+def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_PDE_max_init_N_s_m, R_PDE_init,
+                  D_PDE_max_bounds_N_s_m, R_PDE_bounds, r_squared_min, kappa_v=0.0,
+                  vary_F_max=False):
+    """Fit v(F) of Eq. 7 to operating points; D_PDE,max and R_PDE free within bounds
+    (``*_init``: start values; ``*_bounds``: (low, high)).
 
     Velocity is the dependent variable: the force is what the protocol sets (F_ext in QR_F,
     the weight m g at v_max in QR_M), the velocity is what is measured.
@@ -69,8 +71,9 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bo
 
     model = Model(_eq7_velocity, independent_vars=["force_N"])
     params = model.make_params()
-    params["D_PDE_max_N_s_m"].set(value=D_init, min=D_bounds[0], max=D_bounds[1])
-    params["R_PDE"].set(value=R_init, min=R_bounds[0], max=R_bounds[1])
+    params["D_PDE_max_N_s_m"].set(value=D_PDE_max_init_N_s_m, min=D_PDE_max_bounds_N_s_m[0],
+                                  max=D_PDE_max_bounds_N_s_m[1])
+    params["R_PDE"].set(value=R_PDE_init, min=R_PDE_bounds[0], max=R_PDE_bounds[1])
     params["F_max_N"].set(value=F_max_N, vary=vary_F_max, min=0.5 * F_max_N, max=2.0 * F_max_N)
     params["kappa_v"].set(value=kappa_v, vary=False)
     result = model.fit(v, params, force_N=F)
@@ -79,8 +82,8 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_init, R_init, D_bounds, R_bo
     ss_tot = float(np.sum((v - v.mean()) ** 2))
     p = result.params
     r_squared = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
-    bounds = {"D_PDE_max_N_s_m": (p["D_PDE_max_N_s_m"].value, *D_bounds),
-              "R_PDE": (p["R_PDE"].value, *R_bounds)}
+    bounds = {"D_PDE_max_N_s_m": (p["D_PDE_max_N_s_m"].value, *D_PDE_max_bounds_N_s_m),
+              "R_PDE": (p["R_PDE"].value, *R_PDE_bounds)}
     if vary_F_max:
         bounds["F_max_N"] = (p["F_max_N"].value, 0.5 * F_max_N, 2.0 * F_max_N)
     quality = fit_quality(result.success, bounds, len(v), len(bounds), r_squared, r_squared_min)
@@ -145,7 +148,7 @@ def seed_fit_table(datasets, par, fit_cfg):
     return pd.concat(parts, ignore_index=True)
 
 
-def hyperbola_start(force_N, velocity_m_s, F_max_N, D_bounds, R_bounds):
+def hyperbola_start(force_N, velocity_m_s, F_max_N, D_PDE_max_bounds_N_s_m, R_PDE_bounds):
     """Start values (D_PDE,max, R_PDE) for a fit to points of unknown muscles.
 
     Eq. 7 is linear in Hill's A and B: -F v = A v + B (F_AE,max - F); their least-squares
@@ -165,4 +168,4 @@ def hyperbola_start(force_N, velocity_m_s, F_max_N, D_bounds, R_bounds):
     else:
         R = 0.2
         D = F_max_N / (R * max(float(np.max(np.abs(v))), 1e-12))  # v(F=0) = -F_max/(D R)
-    return (float(np.clip(D, *D_bounds)), float(np.clip(R, *R_bounds)))
+    return (float(np.clip(D, *D_PDE_max_bounds_N_s_m)), float(np.clip(R, *R_PDE_bounds)))
