@@ -9,8 +9,9 @@ dataset, the file, the column (or dataset.yaml key) and the row.
 
 ``analyse`` then takes the runs through the same code as the emulated hardware: recordings
 become the recording table of ``{muscle}/hw/qrm_recordings.parquet`` and go through
-``extract.recordings_qrm_points`` / ``recordings_qrf_points`` / ``recordings_kappa_points``;
-force-velocity trajectories go through ``extract.trajectory_vmax_point`` /
+``extract_recordings.recordings_qrm_points`` / ``recordings_qrf_points`` /
+``recordings_kappa_points``;
+force-velocity trajectories go through ``extract_trajectories.trajectory_vmax_point`` /
 ``trajectory_qrf_point``; the fits are ``fit.fit_table`` (Eq. 7, kappa_v = 0, F_AE,max fixed,
 and a second row with F_AE,max free, as for the hardware).
 """
@@ -134,9 +135,8 @@ def _positive(name, meta, key, required=True, below=None, below_name=None, label
     return float(x)
 
 
-def _check_meta(name, meta) -> dict:
-    """Validate dataset.yaml's keys and values (not the data files); return the normalised
-    metadata.  A bound involving two keys names both."""
+def _check_keys(name, meta) -> None:
+    """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
     Y = "dataset.yaml"
     if not isinstance(meta, dict):
         _fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
@@ -151,30 +151,12 @@ def _check_meta(name, meta) -> dict:
     for k in ("description", "source"):
         if not isinstance(meta[k], str) or not meta[k].strip():
             _fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
-    kind = meta["kind"]
-    if kind not in KINDS:
-        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
-    sign = meta.get("velocity_sign")
-    if sign is None and kind == "fv_trajectories":
-        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
-              f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
-    sign = sign or "shortening_negative"
-    if sign not in VELOCITY_SIGNS:
-        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
-              key="'velocity_sign'")
-    F_max = _positive(name, meta, "F_max_N")
-    free_F = meta.get("structure_free_F_max", False)
-    if not isinstance(free_F, bool):
-        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
-              key="'structure_free_F_max'")
-    k_SE = _positive(name, meta, "k_SE_N_m", required=False)
-    t_eval = _positive(name, meta, "t_eval_s", required=False)
-    delim = meta.get("delimiter", ",")
-    if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
-        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
-              key="'delimiter'")
+
+
+def _check_columns(name, kind, cols) -> None:
+    """``columns`` maps the kind's contract names (every required one) to distinct columns."""
+    Y = "dataset.yaml"
     required, optional = COLUMNS[kind]
-    cols = meta["columns"]
     if not isinstance(cols, dict):
         _fail(name, Y, "columns must map contract names to the files' column names",
               key="'columns'")
@@ -192,7 +174,13 @@ def _check_meta(name, meta) -> dict:
     if len(set(cols.values())) != len(cols):
         _fail(name, Y, f"two contract names map to the same file column: {cols}",
               key="'columns'")
-    runs = meta["runs"]
+
+
+def _check_runs(name, runs, F_max) -> list:
+    """``runs``: at least MIN_RUNS distinct files, each with one load (mass_kg below
+    F_max / g, or F_ext_N below F_max), one protocol per dataset.  Returns
+    [(file, load name, load)]."""
+    Y = "dataset.yaml"
     if not isinstance(runs, list) or len(runs) < MIN_RUNS:
         n = len(runs) if isinstance(runs, list) else runs
         _fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
@@ -224,11 +212,45 @@ def _check_meta(name, meta) -> dict:
             _fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
         seen.add(r["file"])
         out_runs.append((r["file"], ln, x))
+    return out_runs
+
+
+def _check_meta(name, meta) -> dict:
+    """Validate dataset.yaml's keys and values (not the data files); return the normalised
+    metadata.  A bound involving two keys names both."""
+    Y = "dataset.yaml"
+    _check_keys(name, meta)
+    kind = meta["kind"]
+    if kind not in KINDS:
+        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
+    sign = meta.get("velocity_sign")
+    if sign is None and kind == "fv_trajectories":
+        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
+              f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
+    sign = sign or "shortening_negative"
+    if sign not in VELOCITY_SIGNS:
+        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
+              key="'velocity_sign'")
+    F_max = _positive(name, meta, "F_max_N")
+    free_F = meta.get("structure_free_F_max", False)
+    if not isinstance(free_F, bool):
+        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
+              key="'structure_free_F_max'")
+    k_SE = _positive(name, meta, "k_SE_N_m", required=False)
+    t_eval = _positive(name, meta, "t_eval_s", required=False)
+    delim = meta.get("delimiter", ",")
+    if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
+        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
+              key="'delimiter'")
+    cols = meta["columns"]
+    _check_columns(name, kind, cols)
+    out_runs = _check_runs(name, meta["runs"], F_max)
     if kind == "fv_trajectories" and out_runs[0][1] == "F_ext_N" and "time_s" not in cols:
         _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
-            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim, "columns": dict(cols), "runs": out_runs,
+            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim,
+            "columns": dict(cols), "runs": out_runs,
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 
 
@@ -376,7 +398,7 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
     """points, fits, kappa_points and kappa_trajectories (kappa_v(t) after release; both None
     unless QR_M recordings with y1) and the curves to draw (filtered recordings or the
     trajectories), all shortening negative."""
-    from . import extract
+    from . import extract_common, extract_recordings, extract_trajectories
     from .fit import fit_table, force_velocity, hyperbola_start
 
     table = run_table(ds)
@@ -387,18 +409,19 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
         if ds.kind == "recordings":
             for run_id, run in table.groupby("run_id", sort=True):  # name the file on failure
                 try:
-                    extract.run_signals(run, extract_cfg, where)
-                except extract.ExtractionError as e:
-                    raise extract.ExtractionError(f"{where} run_id={run_id}: {e}") from e
+                    extract_recordings.run_signals(run, extract_cfg, where)
+                except extract_common.ExtractionError as e:
+                    raise extract_common.ExtractionError(f"{where} run_id={run_id}: {e}") from e
             if ds.protocol == "qrm":
-                pts = extract.recordings_qrm_points(
+                pts = extract_recordings.recordings_qrm_points(
                     table, extract_cfg, extract_cfg["convergence_window_s"], where=where)
                 if ds.has_kappa:
-                    kappa = extract.recordings_kappa_points(
+                    kappa = extract_recordings.recordings_kappa_points(
                         table, extract_cfg, kappa_targets, kappa_min_speed_m_s, where=where)
             else:
-                pts = extract.recordings_qrf_points(table, t_eval, extract_cfg, where=where)
-            curves = extract.recordings_signals(
+                pts = extract_recordings.recordings_qrf_points(table, t_eval, extract_cfg,
+                                                               where=where)
+            curves = extract_recordings.recordings_signals(
                 table, extract_cfg, where=where,
                 kappa_min_speed_m_s=kappa_min_speed_m_s if ds.has_kappa else None)
         else:
@@ -408,15 +431,15 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
                 t = g["time_s"].to_numpy() if "time_s" in g else None
                 v, F = g["velocity_m_s"].to_numpy(), g["force_N"].to_numpy()
                 if ds.protocol == "qrm":
-                    p = extract.trajectory_vmax_point(v, F, t, where=w)
+                    p = extract_trajectories.trajectory_vmax_point(v, F, t, where=w)
                     p.pop("i_vmax")
                 else:
-                    p = extract.trajectory_qrf_point(t, v, F, t_eval, where=w)
+                    p = extract_trajectories.trajectory_qrf_point(t, v, F, t_eval, where=w)
                 rows.append({"run_id": run_id, ds.load_name: float(g[ds.load_name].iloc[0]),
                              "repeat": int(g["repeat"].iloc[0]), **p})
             pts = pd.DataFrame(rows)
             curves = table.drop(columns=[c for c in ("y1_m", "y2_m") if c in table])
-    except extract.ExtractionError as e:
+    except extract_common.ExtractionError as e:
         raise _as_external(ds, e) from e
     pts = pts.rename(columns={"run_id": "file"})
     if ds.protocol == "qrm":
