@@ -1,9 +1,10 @@
 """Numbers in prose come from artefacts (issue 10): the README's reproduction table and the
 per-seed table of docs/calibration.md are the default run's rendered artefacts, pasted between
-markers; the search numbers of docs/calibration.md are the shipped search CSVs'.
+markers; the README's beyond-the-paper and structure numbers are rendered from the artefacts
+(qrmuscle.readme_numbers); the search numbers of docs/calibration.md are the shipped CSVs'.
 
-The default-config artefacts are made by the real workflow in a temporary directory (only the
-jobs the two tables need: about half a minute on two idle cores)."""
+The artefacts are made by one run of the real workflow in a temporary directory (only the jobs
+those numbers need: about 40 s on two idle cores)."""
 
 import re
 import shutil
@@ -27,10 +28,23 @@ def _block(text, name):
 
 
 @pytest.fixture(scope="module")
-def default_run(tmp_path_factory):
-    wd = make_workdir(tmp_path_factory.mktemp("default"), default_config())
-    snakemake(wd, "-j2", f"results/{M}/reproduction.parquet", f"results/{M}/hw/seed_table.md")
-    return wd / "results" / M
+def readme_run(tmp_path_factory):
+    """One run of the default workflow for every artefact the README and docs quote: the
+    reproduction and per-seed tables, the beyond studies, two shipped datasets' structure."""
+    wd = make_workdir(tmp_path_factory.mktemp("readme"), default_config())
+    for name in ("example_model_qrm", "example_rig_qrm"):
+        shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
+    snakemake(wd, "-j2", f"results/{M}/reproduction.parquet", f"results/{M}/hw/seed_table.md",
+              f"results/{M}/identifiability.parquet", f"results/{M}/manifold/points.parquet",
+              f"results/{M}/design/sensitivity.parquet",
+              "results/external/example_model_qrm/structure.parquet",
+              "results/external/example_rig_qrm/structure.parquet")
+    return wd / "results"
+
+
+@pytest.fixture(scope="module")
+def default_run(readme_run):
+    return readme_run / M
 
 
 def _strip_provenance(text):
@@ -94,12 +108,8 @@ def test_calibration_doc_calibrated_values_are_the_config():
 
 
 @pytest.fixture(scope="module")
-def beyond_run(tmp_path_factory):
-    wd = make_workdir(tmp_path_factory.mktemp("beyond"), default_config())
-    snakemake(wd, "-j2", f"results/{M}/identifiability.parquet",
-              f"results/{M}/manifold/points.parquet",
-              f"results/{M}/design/sensitivity.parquet")
-    return wd / "results" / M
+def beyond_run(readme_run):
+    return readme_run / M
 
 
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
@@ -115,13 +125,8 @@ def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
 
 
 @pytest.fixture(scope="module")
-def structure_run(tmp_path_factory):
-    wd = make_workdir(tmp_path_factory.mktemp("structure"), default_config())
-    for name in ("example_model_qrm", "example_rig_qrm"):
-        shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
-    snakemake(wd, "-j2", "results/external/example_model_qrm/structure.parquet",
-              "results/external/example_rig_qrm/structure.parquet")
-    return wd / "results" / "external"
+def structure_run(readme_run):
+    return readme_run / "external"
 
 
 def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
