@@ -79,10 +79,23 @@ def chain(row, muscle):
           suppress_health_check=[HealthCheck.too_slow])
 @given(BOX)
 def test_chain_gives_identities_or_a_named_error(c):
+    _check_chain(c, allow_error=True)
+
+
+def test_chain_on_the_rat_passes_the_identities_without_error():
+    """The box's paper point must not take the error exit: the property above cannot pass by
+    raising named errors everywhere."""
+    _check_chain({"F_max_N": 13.39, "A_frac": 0.2, "hill_B_m_s": 0.0416, "kappa_v": 0.0,
+                  "k_frac": 2401.0 / 13.39}, allow_error=False)
+
+
+def _check_chain(c, allow_error):
     row, muscle = muscle_of(c)
     try:
         qrf_pts, qrm_pts, kap, fits, _ = chain(row, muscle)
     except (protocols.SimulationError, extract_common.ExtractionError, ValueError) as e:
+        if not allow_error:
+            raise
         assert NAMED.search(str(e)), f"error names nothing to change: {e}"
         return
     F_max, D, R = row["F_max_N"], row["D_PDE_max_N_s_m"], row["R_PDE"]
@@ -97,6 +110,8 @@ def test_chain_gives_identities_or_a_named_error(c):
     np.testing.assert_allclose(mins["force_at_vmax_N"], mins["mass_kg"] * G_M_S2, rtol=1e-9)
     assert set(qrm_pts["peak_kind"]) <= {"minimum", "overdamped"}
     # kappa_v iso-points on their own hyperbola (Eq. 7 with that kappa_v)
+    if c["kappa_v"] == 0.0 and not allow_error:
+        assert len(kap) > 0  # the rat's releases cross every kappa target
     if len(kap):
         r = hyperbola_residual(kap["force_N"], kap["velocity_m_s"], F_max, D, R,
                                kap["kappa_target"])

@@ -79,7 +79,7 @@ def cross_field_errors(config) -> list[str]:
             errs.append(
                 f"qrf.force_min_N = {fmin} must be below muscles.{name}.F_max_N = {F}"
             )
-        for key, ms in (muscle_load_lists(config, name)):
+        for key, ms in muscle_load_lists(config, name):
             errs += _weight_errors(key, ms, name, F)
     fit = config.get("fit", {})
     for key in ("D_bounds_N_s_m", "R_bounds"):
@@ -136,11 +136,10 @@ def _sweep_stiffness_errors(config, name, fraction):
     """The sweep's compiled kernel is explicit only: a stiff lightest mass (the stiffest; see
     ``stiffness.predicted_steps``) is refused here, not after minutes of integration."""
     from .stiffness import eigenrates_1_s, predicted_steps, stiffness_message
-    from .theory import derive_pde_parameters
 
     m = config["muscles"][name]
     try:
-        R, D = derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], m["kappa_v"])
+        R, D = muscle_pde_parameters(config, name)
         qrm, solver = config["qrm"], config["solver"]
         mass = fraction * m["F_max_N"] / G_M_S2
         n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
@@ -148,7 +147,7 @@ def _sweep_stiffness_errors(config, name, fraction):
         over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return []  # reported by the schema and the other checks
-    limit = int(config["solver"].get("max_steps", 500_000))
+    limit = int(solver.get("max_steps", 500_000))
     if n > limit and over:
         return ["sweep: " + stiffness_message(name, m["k_SE_N_m"], D, fraction * m["F_max_N"]
                                               / G_M_S2, n, limit, "solver.max_steps")
@@ -200,13 +199,12 @@ def _time_scale_errors(config) -> list[str]:
                         f"{STUDY_PLATEAU_TIME_CONSTANTS:g} x D_PDE_max / k_SE)")
     for name, F, R, D, k in _config_muscles(config):
         tau = D / k
-        t = config.get("t_release_s")
-        for key, t, n in [("t_release_s", t, PLATEAU_TIME_CONSTANTS)]:
-            if _num(t) and t < n * tau:
-                errs.append(f"{key} = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "
-                            f"{n * tau:.4g} s of muscle '{name}' (D_PDE_max = {D:.6g} N s/m, "
-                            f"k_SE_N_m = {k:g}): its isometric force would not reach its "
-                            f"plateau; raise {key} or k_SE_N_m")
+        t, n = config.get("t_release_s"), PLATEAU_TIME_CONSTANTS
+        if _num(t) and t < n * tau:
+            errs.append(f"t_release_s = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "
+                        f"{n * tau:.4g} s of muscle '{name}' (D_PDE_max = {D:.6g} N s/m, "
+                        f"k_SE_N_m = {k:g}): its isometric force would not reach its "
+                        f"plateau; raise t_release_s or k_SE_N_m")
         tm = config.get("qrm", {}).get("t_max_s")
         if _num(tm) and tm < PLATEAU_TIME_CONSTANTS * tau:
             errs.append(f"qrm.t_max_s = {tm} s is shorter than {PLATEAU_TIME_CONSTANTS:g} x "
@@ -288,11 +286,16 @@ def canonical_order(obj):
 MASS_SIGNIFICANT_DIGITS = 6  # loads from fractions are rounded to this many digits
 
 
+def _round_sig(x) -> float:
+    """``x`` rounded to MASS_SIGNIFICANT_DIGITS significant digits (loads from fractions)."""
+    return float(f"{x:.{MASS_SIGNIFICANT_DIGITS}g}")
+
+
 def mass_from_weight_fraction_kg(fraction, F_max_N) -> float:
     """The mass whose weight is ``fraction`` x F_max: m = f F_max / g (Eq. 15), rounded to
     MASS_SIGNIFICANT_DIGITS significant digits, so that fractions written with 8 digits give
     back the paper's masses exactly (0.036631815 x 13.39 N / g -> 0.05 kg)."""
-    return float(f"{fraction * F_max_N / G_M_S2:.{MASS_SIGNIFICANT_DIGITS}g}")
+    return _round_sig(fraction * F_max_N / G_M_S2)
 
 
 def masses_from_fractions_kg(fractions, F_max_N) -> list[float]:
@@ -330,7 +333,7 @@ def muscle_force_min_N(config, muscle) -> float:
     if q.get("force_min_fraction") is None:
         return float(q["force_min_N"])
     F = _muscle_F(config, muscle)
-    return float(f"{float(q['force_min_fraction']) * F:.{MASS_SIGNIFICANT_DIGITS}g}")
+    return _round_sig(float(q["force_min_fraction"]) * F)
 
 
 def muscle_qrf(config, muscle, *keys) -> dict:
@@ -353,7 +356,7 @@ def manifold_masses(config, muscle) -> list[float]:
     relaxation time D_PDE,max/k_SE, which sets kappa_v at v_max), rounded as the weights."""
     _, D = muscle_pde_parameters(config, muscle)
     scale_kg = D * D / float(config["muscles"][muscle]["k_SE_N_m"])
-    return [float(f"{float(mu) * scale_kg:.{MASS_SIGNIFICANT_DIGITS}g}")
+    return [_round_sig(float(mu) * scale_kg)
             for mu in config["beyond"]["manifold"]["inertia_numbers"]]
 
 

@@ -8,7 +8,7 @@ from . import theory
 from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, _mass_colours, plt
 
 
-def _data_velocity(run, dt=None):
+def _data_velocity(run):
     """Display only: the data's velocity (recordings: Savitzky-Golay derivative of y2)."""
     from scipy.signal import savgol_filter
 

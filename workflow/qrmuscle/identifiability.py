@@ -386,7 +386,7 @@ def qrm_horizon_s(muscle, masses_kg, k_factor_lo, n_time_scales):
     return float(n_time_scales * np.max(t_peak))
 
 
-def _failed_rows(truth, start, reason):
+def _failed_rows(truth, start):
     nan = float("nan")
     return [{"parameter": n, "true_value": float(truth[j]), "start_value": float(start[j]),
              "estimate": nan, "stderr": nan, "rel_stderr": nan, "rel_error": nan,
@@ -444,7 +444,7 @@ def study(par, model_cfg, solver_cfg, t_release_s, t_eval_s, force_min_N, cfg, s
             prow, res = identify(problem, truth, start, bounds, int(cfg["max_nfev"]),
                                  float(cfg["rel_stderr_max"]), r_squared_min=r_squared_min)
         except SimulationError as e:  # a fit path the solver could not follow: a flagged row
-            prow, res = _failed_rows(truth, start, str(e)), _failed_fit(len(o), str(e))
+            prow, res = _failed_rows(truth, start), _failed_fit(len(o), str(e))
         for r in prow:
             rows.append({"data": f"{source}_{exp}", **r, "redchi": res["redchi"],
                          "n_observations": res["n_observations"],

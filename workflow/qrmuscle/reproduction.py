@@ -16,7 +16,7 @@ import pandas as pd
 
 from .calibrate import TARGETS, oscillation_metrics
 from .report_format import number_text
-from .theory import G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
+from .theory import PAPER_MUSCLE, G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
 
 KINDS = ("reproduction", "identity")
 CALIBRATED_NOTE = ("calibrated: a term of the rig calibration's loss (calibrate.loss), so it "
@@ -58,14 +58,9 @@ def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=Non
     }
 
 
-# The paper's muscle (Sect. 2.2, Ref. [12] animal 1) and rig spring (Sect. 2.3); its numbers are
-# a reproduction target only for these constants (data/paper_constants.yaml).
-PAPER_MUSCLE = {"F_max_N": 13.39, "hill_A_N": 2.68, "hill_B_m_s": 0.0416, "kappa_v": 0.0,
-                "k_SE_N_m": 2401.0}
-
-
 def is_paper_muscle(par) -> bool:
-    """True when the parameter row has the paper's constants (so its numbers apply)."""
+    """True when the parameter row has the paper's constants (theory.PAPER_MUSCLE; its numbers
+    are a reproduction target only for these)."""
     return all(np.isclose(float(par[k]), v, rtol=1e-12, atol=0.0) for k, v in PAPER_MUSCLE.items())
 
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .model import ae_force_N, pde_damping_N_s_m
-from .theory import G_M_S2
+from .theory import G_M_S2, PAPER_MUSCLE
 
 
 @dataclass(frozen=True)
@@ -99,9 +99,9 @@ class Rig:
 # The paper's rig was built for its muscle (Sect. 2.4): the 13.39 N rat gastrocnemius with the
 # 2401 N/m spring and D_PDE,max of Eq. 12 (data/paper_constants.yaml).  ``scale_to_muscle``
 # sizes the rig for another muscle by the law below; at this point every factor is exactly 1.
-PAPER_F_MAX_N = 13.39
-PAPER_K_SE_N_m = 2401.0
-PAPER_HILL_A_N, PAPER_HILL_B_m_s = 2.68, 0.0416
+PAPER_F_MAX_N = PAPER_MUSCLE["F_max_N"]
+PAPER_K_SE_N_m = PAPER_MUSCLE["k_SE_N_m"]
+PAPER_HILL_A_N, PAPER_HILL_B_m_s = PAPER_MUSCLE["hill_A_N"], PAPER_MUSCLE["hill_B_m_s"]
 
 # Scaling law (docs/muscle_zoo.md): s = F_max / 13.39 N, sigma = k_SE / 2401 N/m,
 # delta = D_PDE,max / D_paper, lambda = s / sigma (the SE's stretch at F_max, F_max / k_SE).
@@ -221,7 +221,8 @@ def plant_substeps(rig: "Rig", k_SE_N_m, lightest_load_kg) -> int:
 
 def _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rate_Hz=None) -> float:
     """Largest loop radius over the controller's damping range: the floor, R D and D."""
-    d = (0.05 * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m, D_PDE_max_N_s_m)
+    d = (DAMPING_FLOOR_FRACTION * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m,
+         D_PDE_max_N_s_m)
     return max(controller_loop_radius(rig, k_SE_N_m, x, rate_Hz) for x in d)
 
 

@@ -11,7 +11,9 @@ b = k_SE / m (the spring-mass oscillation).  Overdamped (a^2 > 4 b): a fast rate
 (a + sqrt(a^2 - 4b)) / 2 and a slow one (a - sqrt(a^2 - 4b)) / 2; the run lasts ~ ln(1/tol)
 slow time constants while an explicit Runge-Kutta method must keep h |lambda_fast| below its
 stability limit (Dormand-Prince 5(4): ~3.3 on the negative real axis).  Their ratio predicts
-the explicit step count: stiff = more steps than ``solver.max_steps``.
+the explicit step count: stiff = more steps than ``solver.stiff_steps`` (QR_M lanes and
+pre-phases then run on Radau; the compiled sweep kernel, which has none, refuses more than
+``solver.max_steps`` at parse time).
 """
 
 from __future__ import annotations

@@ -229,29 +229,26 @@ class Problem:
                                      np.linspace(0.0, t_end_s, 1001))
             self._branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
-        parts, self._offsets, self.slices, n = [], [], [], 0
+        parts, data, self._offsets, self.slices, n = [], [], [], [], 0
         for i, r in enumerate(runs):
             for name, (x, sd) in r.channels.items():
                 if mode in ("plane", "qrf") and name == "force_N":
                     continue
                 x = x[self._branch[i]] if mode == "plane" else x
+                data.append(x)
                 parts.append(np.full(x.size, sd))
                 if name == "dy2_m":
                     self._offsets.append(slice(n, n + x.size))
                 self.slices.append(slice(n, n + x.size))
                 n += x.size
         self.sigma = np.concatenate(parts)
+        self._data = np.concatenate(data)  # the observables, in the order of sigma
         self.n_obs = self.sigma.size
         self.n_nuisance = len(self._offsets)  # one y2(0) offset per recorded run
 
     def data_vector(self):
-        parts = []
-        for i, r in enumerate(self.runs):
-            for name, (x, _) in r.channels.items():
-                if self.mode in ("plane", "qrf") and name == "force_N":
-                    continue
-                parts.append(x[self._branch[i]] if self.mode == "plane" else x)
-        return np.concatenate(parts)
+        """The observed values the residuals compare with (built once, in ``__init__``)."""
+        return self._data
 
     def predict(self, thetas):
         """Model observables (S, n_obs) and effective sigma (S, n_obs) for S sets."""
@@ -644,7 +641,7 @@ def _goodness(problem, res, bounds, vary, r_squared_min):
     n, p = problem.n_obs, len(res["idx"]) + problem.n_nuisance
     redchi = res["chisqr"] / max(n - p, 1)
     data = problem.data_vector()
-    pred, sig = problem.predict(res["estimate"])
+    _, sig = problem.predict(res["estimate"])  # sigma: in plane mode it depends on the model
     w = 1.0 / sig[0] ** 2
     ss_res = res["chisqr"]  # weighted, with the y2 offsets profiled out
     ss_tot = float(np.sum(w * (data - np.average(data, weights=w)) ** 2))

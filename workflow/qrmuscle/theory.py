@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+# The paper's muscle (Sect. 2.2, Ref. [12] animal 1) and rig spring (Sect. 2.3), as in
+# data/paper_constants.yaml (a test ties the two): the reproduction target, the rig's design point.
+PAPER_MUSCLE = {"F_max_N": 13.39, "hill_A_N": 2.68, "hill_B_m_s": 0.0416, "kappa_v": 0.0,
+                "k_SE_N_m": 2401.0}
+
 G_M_S2 = 9.81  # gravitational acceleration used by the paper (Eq. 15)
 
 
