@@ -104,6 +104,17 @@ hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2
     loadcell_resolution_N: {value: 0.0034, unit: N, source: "Sensoray 626 16-bit ADC over +-10 V for the MLP-25's 111 N span"}
     friction_variation: {value: 0.0657, unit: "-", source: "calibration; relative run-to-run scatter of friction"}
     substeps: {value: 4, unit: "-", source: "plant RK4 steps per controller period (tests check convergence)"}
+    # second pass (issue 14, docs/calibration.md): mechanisms the paper's rig had; 0 = off
+    friction_compensation_fraction: {value: 0.9, unit: "-", source: "calibration; the controller's feed-forward of the motor's dry friction, fraction of motor_coulomb_N"}
+    friction_compensation_velocity_m_s: {value: 0.002, unit: m/s, source: "compensation follows the encoder's velocity above ~1 count/ms (1.9 mm/s), the force error below"}
+    friction_compensation_force_N: {value: 0.1, unit: N, source: "force error for full standstill compensation: ~2x the load cell noise"}
+    motor_stribeck_N: {value: 0.0, unit: N, source: "calibration; static friction above the Coulomb level at the rope"}
+    motor_stribeck_velocity_m_s: {value: 0.005, unit: m/s, source: "Stribeck velocity of lubricated ball bearings (order mm/s at the rope)"}
+    loadcell_bandwidth_Hz: {value: 1000.0, unit: Hz, source: "calibration; MLP-25 + TMO-1 amplifier, first-order lag (0 = ideal)"}
+    recording_velocity_filter_Hz: {value: 50.0, unit: Hz, source: "calibration; the recording chain's low-pass after differentiation (0 = none: extraction differentiates y2)"}
+    recording_velocity_filter_order: {value: 2, unit: "-", source: "Butterworth order of the recording chain (assumed: Simulink's common choice)"}
+    damping_floor_fraction: {value: 0.05, unit: "-", source: "controller's floor of the commanded PDE damping, fraction of R_PDE D_PDE_max (keeps the emulated damper from vanishing)"}
+    wire_rest_length_m: {value: 0.5, unit: m, source: "steel wire from carriage to wheel (only offsets y3)"}
 
 extract:                  # how velocities are read off recordings (hardware and external data)
   velocity_window_s: 0.011  # Savitzky-Golay window (11 samples at 1 kHz)
@@ -111,6 +122,7 @@ extract:                  # how velocities are read off recordings (hardware and
   convergence_window_s: 0.2 # convergence point: means over the recording's last 0.2 s
   peak_rel_height: 0.5      # a velocity maximum (Fig. 5) counts if it reaches this fraction of
   peak_rel_prominence: 0.1  # the absolute one and stands out by this fraction of it (find_peaks)
+  isometric_window_s: 0.1   # isometric force before release: mean over the last 0.1 s before it
 
 calibration:              # the rig calibration (rule calibrate_rig, docs/calibration.md)
   seeds: [20120211]       # the noise the shipped hw.rig values were searched on (not hw.seeds)

@@ -1,10 +1,13 @@
 """Calibration of the emulated rig's unknown values to the paper's hardware results.
 
-The unknowns (friction, compliances, sensor and wheel masses, noise, release jitter) get
+The unknowns (friction, compliances, sensor and wheel masses, noise, release jitter, the
+controller's friction compensation, the load cell's and the recording chain's dynamics) get
 bounds from physics, never from the targets (``BOUNDS``, each with its reason).  The search
-minimises the distance of the emulated rig's fits to the paper's numbers, measured in units of
-the acceptance bands (``TARGETS``), over a Latin-hypercube sample followed by Nelder-Mead inside
-the bounds.  It uses exactly the pipeline's emulator, extraction and fits.
+minimises the distance of the emulated rig's fits and isometric force to the paper's numbers,
+measured in units of the acceptance bands (``TARGETS``), by Levenberg-Marquardt inside the
+bounds; ``sensitivity`` says which target moves with which value.  It uses exactly the
+pipeline's emulator, extraction and fits.  Fig. 5's signatures and the convergence points are
+computed too but are no loss terms: they are predictions.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ TARGETS = {
     "hw_qrm_D_PDE_max_N_s_m": (162.0, 162.0 * 0.75, 162.0 * 1.25),
     "hw_qrm_R_PDE": (0.14, 0.09, 0.19),
     "hw_qrm_r_squared": (0.80, 0.60, 0.95),
+    # Fig. 5 and Sect. 3: every hardware run starts at F_CE = F_AE,max = 13.39 N (issue 14: 2 %)
+    "hw_isometric_force_N": (13.39, 13.39 * 0.98, 13.39 * 1.02),
 }
 
 # name: (lower, upper, log-scale, physical reason for the bounds)
@@ -44,13 +49,52 @@ BOUNDS = {
     "loadcell_noise_N": (0.005, 0.1, True, "MLP-25 with TMO-1 amplifier, 16-bit ADC"),
     "magnet_jitter_s": (0.0, 0.005, False, "electromagnet release: flux decay, remanence"),
     "friction_variation": (0.0, 0.2, False, "run-to-run scatter of friction (temperature)"),
+    "motor_viscous_N_s_m": (0.0, 2.0, False, "viscous loss of motor and bearings at the rope: "
+                            "datasheet ~0.03 N s/m, grease, seals and the rope on the disc"),
+    # second pass (issue 14)
+    "friction_compensation_fraction": (
+        0.0, 1.0, False, "the controller's friction feed-forward as a fraction of the motor's "
+        "nominal dry friction: none up to all of it (more would drive the motor by itself)"),
+    "motor_stribeck_N": (0.0, 1.5, False, "static friction above the Coulomb level at the "
+                         "rope: breakaway torque of ball bearings and seals up to ~1.5x sliding"),
+    "loadcell_bandwidth_Hz": (100.0, 5000.0, True, "MLP-25 (resonance ~kHz) with the TMO-1 "
+                              "amplifier; >= 100 Hz, the loop the paper validated ('motor "
+                              "included > 100 Hz') reads it"),
+    "recording_velocity_filter_Hz": (
+        10.0, 200.0, True, "the recording chain's low-pass after differentiation (2nd-order "
+        "Butterworth, causal): >= 10 Hz, since Fig. 5 shows ~30 Hz oscillations; <= 200 Hz, "
+        "above which the 5 um / 1 ms encoder steps (5 mm/s) pass almost unfiltered"),
 }
+
+# the values the search moves (BOUNDS minus those it leaves at their configured value because
+# they act on no target: see docs/calibration.md, "what determines what")
+SEARCHED = tuple(BOUNDS)
+
+
+def isometric_force_N(qrf_points, qrm_points) -> float:
+    """Median over every run of both sweeps of the isometric force before release
+    (extract_recordings.recorded_isometric_force_N)."""
+    f = np.concatenate([qrf_points["force_isometric_N"].to_numpy(float),
+                        qrm_points["force_isometric_N"].to_numpy(float)])
+    return float(np.median(f))
+
+
+def convergence_deviation(qrm_points, D_PDE_max_N_s_m, R_PDE, F_max_N) -> float:
+    """Fig. 5's convergence points against the hardware QR_F relation: median over runs of
+    |v_end - v_Eq7(F_end)| / |v_Eq7(F_end)|, Eq. 7 with the hardware QR_F fit's D and R."""
+    from .theory import hyperbola_velocity_m_s
+
+    F = qrm_points["force_end_N"].to_numpy(float)
+    v_fit = hyperbola_velocity_m_s(F, F_max_N, D_PDE_max_N_s_m, R_PDE, 0.0)
+    dev = np.abs(qrm_points["v_end_m_s"].to_numpy(float) - v_fit) / np.abs(v_fit)
+    return float(np.median(dev))
 
 
 def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeats,
              t_release_s, t_eval_s, qrf_after_s, qrm_after_s, filt, conv_window_s, fit_cfg,
              seed):
-    """Emulate both sweeps, extract as the pipeline does, fit Eq. 7; return metrics."""
+    """Emulate both sweeps, extract as the pipeline does, fit Eq. 7; return the targets'
+    metrics (TARGETS) and the predictions (Fig. 5's signatures, convergence points)."""
     rec_f, _ = rigmod.qrf_sweep(muscle, geometry, rig, forces_N, qrf_repeats, t_release_s,
                                 qrf_after_s, seed)
     rec_m, _ = rigmod.qrm_sweep(muscle, geometry, rig, masses_kg, qrm_repeats, t_release_s,
@@ -66,7 +110,10 @@ def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeat
     for ds in ("hw_qrf", "hw_qrm"):
         for col in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
             out[f"{ds}_{col}"] = float(fits.loc[ds, col])
+    out["hw_isometric_force_N"] = isometric_force_N(pf, pm)
     out.update(oscillation_metrics(pm))
+    out["convergence_deviation"] = convergence_deviation(
+        pm, out["hw_qrf_D_PDE_max_N_s_m"], out["hw_qrf_R_PDE"], muscle.F_max_N)
     return out, pf, pm
 
 
@@ -80,19 +127,22 @@ def oscillation_metrics(qrm_points):
     return {"fraction_two_maxima": two, "second_maximum_takes_over": switch}
 
 
-def loss(metrics):
-    """Squared distance to the paper's values in units of the band half-widths, plus a
-    penalty when the oscillation signatures of Fig. 5 are missing."""
-    total = 0.0
+NAN_RESIDUAL = 10.0  # a target the evaluation could not compute: 10 band half-widths
+
+
+def residuals(metrics) -> np.ndarray:
+    """Each target's distance to the paper's value in units of its band's half-width."""
+    r = []
     for name, (target, lo, hi) in TARGETS.items():
         x = metrics[name]
-        half = (hi - lo) / 2.0
-        total += ((x - target) / half) ** 2 if np.isfinite(x) else 100.0
-    if metrics["fraction_two_maxima"] <= 0:
-        total += 4.0
-    if not metrics["second_maximum_takes_over"]:
-        total += 1.0
-    return total
+        r.append((x - target) / ((hi - lo) / 2.0) if np.isfinite(x) else NAN_RESIDUAL)
+    return np.array(r)
+
+
+def loss(metrics):
+    """Squared distance to the paper's values in units of the band half-widths (TARGETS
+    only: Fig. 5's signatures and the convergence points are predictions, not targets)."""
+    return float(np.sum(residuals(metrics) ** 2))
 
 
 def within(metrics):
@@ -118,12 +168,6 @@ def from_unit(u, names):
     return out
 
 
-def latin_hypercube(n, d, rng):
-    """n points in [0, 1]^d, one per stratum in each dimension."""
-    u = (rng.permuted(np.tile(np.arange(n), (d, 1)), axis=1).T + rng.random((n, d))) / n
-    return u
-
-
 def _evaluate_point(args):
     base, values, ctx = args
     rig = rigmod.Rig.from_config({**base, **values})
@@ -134,48 +178,119 @@ def _evaluate_point(args):
     return values, m, ""
 
 
-def search(base, ctx, names, n_lhs=24, n_nelder_mead=60, seed=0, workers=2, log=print):
-    """Latin hypercube over the bounds, then Nelder-Mead from the best point.
+class _Evaluator:
+    """Evaluates points in the unit box (parallel), keeps the history of every evaluation."""
+
+    def __init__(self, base, ctx, names, pool, log):
+        self.base, self.ctx, self.names, self.pool, self.log = base, ctx, list(names), pool, log
+        self.history = []
+
+    def __call__(self, stage, points_u):
+        vals = [from_unit(u, self.names) for u in points_u]
+        out = []
+        for values, m, err in self.pool.map(_evaluate_point,
+                                            [(self.base, v, self.ctx) for v in vals]):
+            row = {"stage": stage, "evaluation": len(self.history), **values}
+            if m is None:
+                row.update({"loss": np.inf, "error": err})
+                r = np.full(len(TARGETS), NAN_RESIDUAL)
+            else:
+                row.update({**m, "loss": loss(m), "error": ""})
+                r = residuals(m)
+            self.history.append(row)
+            self.log(f"{stage} #{row['evaluation']}: loss {row['loss']:.3f} {err}")
+            out.append(r)
+        return out
+
+
+def jacobian(ev, stage, u0, r0, step=0.05):
+    """Forward-difference Jacobian of the residuals in the unit box (steps inward at the upper
+    bound), its columns evaluated in parallel."""
+    pts, steps = [], []
+    for j in range(u0.size):
+        h = step if u0[j] + step <= 1.0 else -step
+        u = u0.copy()
+        u[j] += h
+        pts.append(u)
+        steps.append(h)
+    rs = ev(stage, pts)
+    return np.column_stack([(r - r0) / h for r, h in zip(rs, steps)])
+
+
+def search(base, ctx, names, n_iterations=12, seed=0, workers=2, log=print, step=0.05,
+           max_minutes=None):
+    """Levenberg-Marquardt in the unit box of the bounds: per iteration a forward-difference
+    Jacobian (one evaluation per value, in parallel) and two damped steps tried side by side;
+    the better is taken if it lowers the loss, else the damping grows.
 
     base: fixed rig parameters; ctx: keyword arguments of ``evaluate`` except ``rig``;
-    names: the parameters searched.  Returns (history rows, best values, best metrics).
+    names: the parameters searched.  Returns (history rows, best values, best row); the best
+    is chosen by ``rank`` (most bands met, then lowest loss) among every evaluation.
+    ``max_minutes``: no new iteration starts after this much time (the calibration's budget).
     """
+    import time
     from concurrent.futures import ProcessPoolExecutor
 
-    from scipy.optimize import minimize
+    t0 = time.monotonic()
 
-    rng = np.random.default_rng(seed)
-    history = []
-
-    def record(stage, values, metrics, err):
-        row = {"stage": stage, "evaluation": len(history), **values}
-        if metrics is None:
-            row.update({"loss": np.inf, "error": err})
-        else:
-            row.update({**metrics, "loss": loss(metrics), "error": ""})
-        history.append(row)
-        log(f"{stage} #{row['evaluation']}: loss {row['loss']:.3f} {err}")
-        return row["loss"]
-
-    start = [from_unit(to_unit({n: base[n] for n in names}, names), names)]
-    points = start + [from_unit(u, names) for u in latin_hypercube(n_lhs, len(names), rng)]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for values, m, err in ex.map(_evaluate_point, [(base, v, ctx) for v in points]):
-            record("lhs", values, m, err)
-    best = min(history, key=lambda r: r["loss"])
-    x0 = to_unit({n: best[n] for n in names}, names)
-
-    def f(u):
-        values = from_unit(u, names)
-        _, m, err = _evaluate_point((base, values, ctx))
-        return record("nelder_mead", values, m, err)
-
-    if n_nelder_mead > 0:
-        minimize(f, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(names),
-                 options={"maxfev": n_nelder_mead, "xatol": 1e-3, "fatol": 1e-3,
-                          "initial_simplex": _simplex(x0, 0.15)})
+    del seed  # deterministic: the emulator's noise comes from ctx["seed"]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        ev = _Evaluator(base, ctx, names, pool, log)
+        u = to_unit({n: base[n] for n in names}, names)
+        r = ev("start", [u])[0]
+        lam = 1.0
+        for it in range(n_iterations):
+            if max_minutes is not None and time.monotonic() - t0 > 60.0 * max_minutes:
+                log(f"time budget of {max_minutes} min reached after {it} iterations")
+                break
+            J = jacobian(ev, f"jacobian {it}", u, r, step)
+            g, H = J.T @ r, J.T @ J
+            cands = []
+            for lm in (lam, 10.0 * lam):
+                du = np.linalg.solve(H + lm * np.diag(np.diag(H) + 1e-6), -g)
+                cands.append(np.clip(u + du, 0.0, 1.0))
+            rs = ev(f"step {it}", cands)
+            losses = [float(np.sum(x ** 2)) for x in rs]
+            k = int(np.argmin(losses))
+            if losses[k] < float(np.sum(r ** 2)):
+                u, r = cands[k], rs[k]
+                lam = lam / 3.0 if k == 0 else lam * 3.0
+            else:
+                lam *= 30.0
+            log(f"iteration {it}: loss {float(np.sum(r ** 2)):.4g}, damping {lam:.3g}")
+        history = ev.history
     best = min(history, key=rank)
     return history, {n: best[n] for n in names}, best
+
+
+def sensitivity(base, ctx, names, values, workers=2, log=print, step=0.1):
+    """Each target's change (band half-widths) when each value moves by +-``step`` of its
+    bound range from ``values`` (central difference; one-sided at a bound): rows value x
+    target, plus the loss at both ends (a slice of the loss profile)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    u0 = to_unit(values, names)
+    pts, meta = [u0], [(None, 0.0)]
+    for j, n in enumerate(names):
+        for sgn in (-1.0, 1.0):
+            u = u0.copy()
+            u[j] = np.clip(u0[j] + sgn * step, 0.0, 1.0)
+            pts.append(u)
+            meta.append((n, u[j] - u0[j]))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        ev = _Evaluator({**base, **values}, ctx, names, pool, log)
+        rs = ev("sensitivity", pts)
+    r0, rows = rs[0], []
+    for j, n in enumerate(names):
+        (_, hm), (_, hp) = meta[1 + 2 * j], meta[2 + 2 * j]
+        rm, rp = rs[1 + 2 * j], rs[2 + 2 * j]
+        d = (rp - rm) / (hp - hm) * step if hp != hm else np.zeros_like(r0)
+        row = {"value": n, "unit_step": step}
+        row.update({f"d_{t}": float(x) for t, x in zip(TARGETS, d)})
+        row.update({"loss_minus": float(np.sum(rm ** 2)), "loss_at": float(np.sum(r0 ** 2)),
+                    "loss_plus": float(np.sum(rp ** 2))})
+        rows.append(row)
+    return rows, ev.history
 
 
 def rank(row):
@@ -185,11 +300,3 @@ def rank(row):
     if not np.isfinite(row["loss"]):
         return (1, np.inf)
     return (-sum(within(row).values()), row["loss"])
-
-
-def _simplex(x0, step):
-    d = len(x0)
-    s = np.tile(x0, (d + 1, 1))
-    for i in range(d):
-        s[i + 1, i] = x0[i] + step if x0[i] + step <= 1 else x0[i] - step
-    return s

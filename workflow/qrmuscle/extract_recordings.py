@@ -44,12 +44,20 @@ def _sample_interval(t, where):
 
 def run_signals(run, filt, where="run"):
     """Filtered velocities and force of one recorded run (columns time_s, y2_m, force_N,
-    optionally y1_m).  Returns a dict of arrays: t, v2, F, and v1 where y1 is recorded."""
+    optionally y1_m).  Returns a dict of arrays: t, v2, F, and v1 where y1 is recorded.
+    Where the recording carries its own chain's velocities (``v2_m_s``, ``v1_m_s``: the
+    emulated rig with ``recording_velocity_filter_Hz`` > 0), those are v2 and v1; the force
+    is Savitzky-Golay smoothed either way."""
     t = run["time_s"].to_numpy(dtype=float)
     dt = _sample_interval(t, where)
     w, p = filt["velocity_window_s"], filt["velocity_polyorder"]
-    _, v2 = differentiate(run["y2_m"].to_numpy(dtype=float), dt, w, p)
     F, _ = differentiate(run["force_N"].to_numpy(dtype=float), dt, w, p)
+    if "v2_m_s" in run:  # velocities the recording chain made (the rig's recording_velocity_*)
+        out = {"t": t, "v2": run["v2_m_s"].to_numpy(dtype=float), "F": F}
+        if "v1_m_s" in run:
+            out["v1"] = run["v1_m_s"].to_numpy(dtype=float)
+        return out
+    _, v2 = differentiate(run["y2_m"].to_numpy(dtype=float), dt, w, p)
     out = {"t": t, "v2": v2, "F": F}
     if "y1_m" in run and np.all(np.isfinite(run["y1_m"].to_numpy(dtype=float))):
         _, out["v1"] = differentiate(run["y1_m"].to_numpy(dtype=float), dt, w, p)
@@ -151,6 +159,19 @@ def recorded_kappa_points(sig, kappa_targets, min_speed_m_s):
     return rows
 
 
+# the isometric force before release: mean over this window before the release command (s);
+# default of the config key extract.isometric_window_s
+ISOMETRIC_WINDOW_S = 0.1
+
+
+def recorded_isometric_force_N(sig, window_s=ISOMETRIC_WINDOW_S):
+    """The isometric force before release (paper Fig. 5: every run starts at F_CE = F_AE,max):
+    the mean of the smoothed force over the ``window_s`` before the release command; NaN when
+    the recording has no samples there (external data that start at release)."""
+    sel = (sig["t"] < 0.0) & (sig["t"] >= -window_s - 1e-12)
+    return float(np.mean(sig["F"][sel])) if np.any(sel) else float("nan")
+
+
 def _run_keys(run):
     """The run's seed (emulated rig with several seeds), carried into its points."""
     return {"seed": int(run["seed"].iloc[0])} if "seed" in run else {}
@@ -181,9 +202,13 @@ def _runs_with_signals(recordings, filt, where):
     def stack(col):
         return np.vstack([r[col].to_numpy(dtype=float) for _, r, _ in runs])
 
-    _, v2 = differentiate(stack("y2_m"), dt, wnd, p)
     F, _ = differentiate(stack("force_N"), dt, wnd, p)
-    v1 = differentiate(stack("y1_m"), dt, wnd, p)[1] if has_y1 else None
+    if "v2_m_s" in recordings:  # the recording chain's own velocities (see run_signals)
+        v2 = stack("v2_m_s")
+        v1 = stack("v1_m_s") if "v1_m_s" in recordings else None
+    else:
+        _, v2 = differentiate(stack("y2_m"), dt, wnd, p)
+        v1 = differentiate(stack("y1_m"), dt, wnd, p)[1] if has_y1 else None
     for i, (run_id, run, w) in enumerate(runs):
         sig = {"t": t0, "v2": v2[i], "F": F[i]}
         if v1 is not None:
@@ -196,6 +221,8 @@ def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
     rows = []
     for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
         p = recorded_qrf_point(sig, t_eval_s, w)
+        p["force_isometric_N"] = recorded_isometric_force_N(
+            sig, filt.get("isometric_window_s", ISOMETRIC_WINDOW_S))
         rows.append({"run_id": run_id, "F_ext_N": float(run["F_ext_N"].iloc[0]),
                      "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)
@@ -206,6 +233,8 @@ def recordings_qrm_points(recordings, filt, convergence_window_s, where="QR_M"):
     rows = []
     for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
         p = recorded_qrm_point(sig, convergence_window_s, w, filt)
+        p["force_isometric_N"] = recorded_isometric_force_N(
+            sig, filt.get("isometric_window_s", ISOMETRIC_WINDOW_S))
         rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
                      "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
     return pd.DataFrame(rows)

@@ -73,6 +73,18 @@ class Rig:
     loadcell_resolution_N: float = 0.0
     friction_variation: float = 0.0
     substeps: int = 4
+    # second-pass mechanisms (issue 14, docs/calibration.md); every default is "off": the rig
+    # then makes the bits it made before they existed (tests/test_rig_mechanisms.py)
+    friction_compensation_fraction: float = 0.0
+    friction_compensation_velocity_m_s: float = 0.002
+    friction_compensation_force_N: float = 0.1
+    motor_stribeck_N: float = 0.0
+    motor_stribeck_velocity_m_s: float = 0.005
+    loadcell_bandwidth_Hz: float = 0.0
+    recording_velocity_filter_Hz: float = 0.0
+    recording_velocity_filter_order: int = 2
+    damping_floor_fraction: float = 0.05
+    wire_rest_length_m: float = 0.5
 
     @classmethod
     def from_config(cls, cfg: dict) -> "Rig":
@@ -123,10 +135,16 @@ RIG_SCALING = {
     "motor_viscous_N_s_m": "delta", "motor2_viscous_N_s_m": "delta",
     # length resolutions with the muscle's length scale F_max / k_SE
     "linear_encoder_resolution_m": "lambda", "encoder_counts_per_rev": "1/lambda",
+    # the friction compensation's and the Stribeck curve's force and velocity scales with the
+    # muscle's (F_max and F_max / D_PDE,max)
+    "friction_compensation_force_N": "s", "motor_stribeck_N": "s",
+    "friction_compensation_velocity_m_s": "s/delta", "motor_stribeck_velocity_m_s": "s/delta",
 }
 # unchanged: the controller and electronics (control_rate_Hz, velocity_filter_Hz,
-# current_bandwidth_Hz, motor2_bandwidth_Hz, substeps), the magnet's timing, r_disk_m and the
-# dimensionless wheel_friction_coefficient and friction_variation.
+# current_bandwidth_Hz, motor2_bandwidth_Hz, loadcell_bandwidth_Hz, the recording chain's
+# filter, substeps), the magnet's timing, r_disk_m, wire_rest_length_m (it only offsets y3) and
+# the dimensionless wheel_friction_coefficient, friction_variation,
+# friction_compensation_fraction and damping_floor_fraction.
 
 
 def paper_D_PDE_max_N_s_m() -> float:
@@ -143,7 +161,7 @@ def rig_scale_factors(F_max_N, k_SE_N_m, D_PDE_max_N_s_m) -> dict:
     delta = float(D_PDE_max_N_s_m) / paper_D_PDE_max_N_s_m()
     lam = s / sigma
     return {"s": s, "sigma": sigma, "delta": delta, "lambda": lam, "1/lambda": 1.0 / lam,
-            "sqrt_sigma_s": float(np.sqrt(sigma * s))}
+            "sqrt_sigma_s": float(np.sqrt(sigma * s)), "s/delta": s / delta}
 
 
 def scale_to_muscle(rig: "Rig", F_max_N, k_SE_N_m, D_PDE_max_N_s_m,
@@ -221,7 +239,7 @@ def plant_substeps(rig: "Rig", k_SE_N_m, lightest_load_kg) -> int:
 
 def _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rate_Hz=None) -> float:
     """Largest loop radius over the controller's damping range: the floor, R D and D."""
-    d = (DAMPING_FLOOR_FRACTION * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m,
+    d = (rig.damping_floor_fraction * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m,
          D_PDE_max_N_s_m)
     return max(controller_loop_radius(rig, k_SE_N_m, x, rate_Hz) for x in d)
 
@@ -261,20 +279,41 @@ class Recording:
     # at motor_force_max_N, and the PDE damping raised to the controller's floor
     motor_saturated: np.ndarray | None = None  # (n, k) bool
     damping_at_floor: np.ndarray | None = None  # (n, k) bool
+    # the recording chain's velocities (recording_velocity_filter_Hz > 0), else None
+    v1_m_s: np.ndarray | None = None  # (n, k)
+    v2_m_s: np.ndarray | None = None  # (n, k)
 
 
-def _coulomb_impulse(v, coulomb_N, mass_kg, h):
-    """Velocity after a Coulomb friction impulse of at most F_c h: stops (sticks) or slows."""
-    dv = coulomb_N * h / mass_kg
+# --- friction ---------------------------------------------------------------------------------
+
+def _coulomb_impulse(v, coulomb_N, mass_kg, h, stribeck_N=0.0, stribeck_velocity_m_s=1.0):
+    """Velocity after a dry-friction impulse of at most F_f h: stops (sticks) or slows.
+
+    F_f = F_c without Stribeck friction; with it F_f(v) = F_c + F_s exp(-(v / v_s)^2), so a
+    node at rest sticks until the net force exceeds the static friction F_c + F_s and the
+    friction falls towards F_c as it slides (the Stribeck curve)."""
+    F = coulomb_N
+    if np.any(np.asarray(stribeck_N) != 0):
+        F = coulomb_N + stribeck_N * np.exp(-((v / stribeck_velocity_m_s) ** 2))
+    dv = F * h / mass_kg
     return np.where(np.abs(v) <= dv, 0.0, v - np.sign(v) * dv)
 
 
-# The controller's floor of the commanded PDE damping, as a fraction of R_PDE D_PDE,max (Eq. 5
-# falls towards R D_max at F = 0; the floor keeps the emulated damper from vanishing), and the
-# wire's rest length (it only offsets y3).
-DAMPING_FLOOR_FRACTION = 0.05
-WIRE_REST_LENGTH_M = 0.5
+def friction_compensation_N(rig: "Rig", v_f_m_s, force_error_N):
+    """The controller's feed-forward of the motor's expected dry friction (N at the rope,
+    added to the command): F_hat = friction_compensation_fraction * motor_coulomb_N (the
+    nominal value: the controller cannot know a run's scatter) against the motion the encoder
+    shows, -F_hat sign(v_f) where |v_f| > friction_compensation_velocity_m_s; at standstill
+    (below it) towards the motion the force error asks for, F_hat clip(e / e_0, -1, 1) with
+    e = target - measured force and e_0 = friction_compensation_force_N.  What it leaves is
+    the residual friction: the run's friction less F_hat."""
+    F_hat = rig.friction_compensation_fraction * rig.motor_coulomb_N
+    moving = np.abs(v_f_m_s) > rig.friction_compensation_velocity_m_s
+    at_rest = np.clip(force_error_N / rig.friction_compensation_force_N, -1.0, 1.0)
+    return F_hat * np.where(moving, -np.sign(v_f_m_s), at_rest)
 
+
+# --- per-run values, sensors, controller --------------------------------------------------------
 
 def _load_side(rig: Rig, load_kind, load, scatter):
     """Mass m3 (kg), constant force (N, None: motor 2's lagged force), Coulomb (N) and viscous
@@ -297,6 +336,37 @@ def _load_side(rig: Rig, load_kind, load, scatter):
     return m3, F3_const, Fc3, c3
 
 
+@dataclass
+class _RunValues:
+    """Everything that differs between runs, drawn from the seeded generator in a fixed order
+    (the order is part of the recordings' bits)."""
+
+    Fc1: np.ndarray  # motor Coulomb friction at the rope (N)
+    c1: np.ndarray  # motor viscous friction (N s/m)
+    Fc2: np.ndarray  # carriage guide friction (N)
+    release_s: np.ndarray  # magnet release after the command (s)
+    noise_N: np.ndarray  # (n, k) load cell noise
+    m3: np.ndarray  # load-side mass (kg)
+    F3_const: np.ndarray | None  # weight (N), or None: motor 2's lagged force
+    Fc3: np.ndarray  # load-side Coulomb friction (N)
+    c3: np.ndarray  # load-side viscous friction (N s/m)
+
+
+def _run_values(rig: Rig, load_kind, load, n_ticks, rng) -> _RunValues:
+    n = load.size
+
+    def scatter(x):  # x: a scalar or one value per run (design studies)
+        if rig.friction_variation <= 0 or np.all(np.asarray(x) == 0):
+            return np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+        return x * np.clip(1.0 + rig.friction_variation * rng.standard_normal(n), 0.0, None)
+
+    Fc1, c1 = scatter(rig.motor_coulomb_N), scatter(rig.motor_viscous_N_s_m)
+    Fc2 = scatter(rig.carriage_coulomb_N)
+    release = np.maximum(0.0, rig.magnet_delay_s + rig.magnet_jitter_s * rng.standard_normal(n))
+    noise = rig.loadcell_noise_N * rng.standard_normal((n, n_ticks))
+    return _RunValues(Fc1, c1, Fc2, release, noise, *_load_side(rig, load_kind, load, scatter))
+
+
 def _sensors(rig: Rig, y1_start, y1, y2, F_true, noise_N):
     """Readings at the start of a period: the rotary encoder's y1 (steps from the start), the
     linear encoder's y2 and the noisy, quantised load cell (m, m, N)."""
@@ -309,16 +379,156 @@ def _sensors(rig: Rig, y1_start, y1, y2, F_true, noise_N):
     return y1m, y2m, Fm
 
 
-def _command_N(muscle, F_AE, Fm, v_f, motor_force_max_N):
+def _command_N(muscle, F_AE, Fm, v_f, motor_force_max_N,
+               damping_floor_fraction=0.05, compensation=None):
     """The controller's AE + PDE force law from its own readings (Eqs. 4-6): the motor command
-    (N), whether it saturated, whether the damping was raised to the floor."""
+    (N), whether it saturated, whether the damping was raised to the floor.  ``compensation``:
+    a callable (target force, N) -> friction feed-forward (N) added to the command."""
     d = pde_damping_N_s_m(Fm, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)  # Eq. 5
-    d_floor = DAMPING_FLOOR_FRACTION * muscle.R_PDE * muscle.D_PDE_max_N_s_m
+    d_floor = damping_floor_fraction * muscle.R_PDE * muscle.D_PDE_max_N_s_m
     floor_hit = d < d_floor
     d = np.maximum(d, d_floor)
-    F_raw = F_AE + d * v_f
-    F_cmd = np.clip(F_raw, 0.0, motor_force_max_N)  # Eqs. 1, 4, 6
+    F_raw = F_AE + d * v_f  # Eqs. 4, 6
+    if compensation is not None:
+        F_raw = F_raw + compensation(F_raw)
+    F_cmd = np.clip(F_raw, 0.0, motor_force_max_N)  # Eq. 1: the rope only pulls
     return F_cmd, (F_raw < 0.0) | (F_raw > motor_force_max_N), floor_hit
+
+
+class _Controller:
+    """The 1 kHz loop: the encoder's y1 differentiated and low-passed (first order,
+    velocity_filter_Hz), the force law of ``_command_N`` and the friction feed-forward."""
+
+    def __init__(self, rig: Rig, muscle, n):
+        self.rig, self.muscle = rig, muscle
+        self.dt = 1.0 / rig.control_rate_Hz
+        self.alpha = 1.0 - np.exp(-2.0 * np.pi * rig.velocity_filter_Hz * self.dt)
+        self.F_AE = ae_force_N(muscle.q_AE, muscle.F_max_N)  # Eq. 6
+        self.y1m_prev = None
+        self.v_f = np.zeros(n)
+
+    def command(self, y1m, Fm):
+        """(F_cmd, saturated, damping at floor) from this tick's readings."""
+        n = y1m.size
+        v_raw = np.zeros(n) if self.y1m_prev is None else (y1m - self.y1m_prev) / self.dt
+        self.y1m_prev = y1m
+        self.v_f = self.v_f + self.alpha * (v_raw - self.v_f)
+        comp = None
+        if self.rig.friction_compensation_fraction != 0:
+            v_f = self.v_f
+
+            def comp(target_N):
+                return friction_compensation_N(self.rig, v_f, target_N - Fm)
+
+        return _command_N(self.muscle, self.F_AE, Fm, self.v_f, self.rig.motor_force_max_N,
+                          self.rig.damping_floor_fraction, comp)
+
+
+# --- plant ------------------------------------------------------------------------------------
+
+@dataclass
+class _Plant:
+    """The mechanical state of every run (SI): motor rope end y1, carriage y2, load y3, their
+    velocities, motor 1's rope force T, motor 2's force Fe, the load cell's lagged force."""
+
+    y1: np.ndarray
+    v1: np.ndarray
+    y2: np.ndarray
+    v2: np.ndarray
+    y3: np.ndarray
+    v3: np.ndarray
+    T: np.ndarray
+    Fe: np.ndarray
+    F_cell: np.ndarray
+
+
+def _initial_plant(rig: Rig, geometry, load_kind, load, F3_const) -> _Plant:
+    """SE slack, motor at rest, the load hanging on the stretched wire, forces settled."""
+    n = load.size
+    y1 = np.full(n, geometry.l_CE_hold_m - geometry.l_SE0_m + geometry.initial_slack_m)
+    y2 = np.full(n, geometry.l_CE_hold_m)
+    F3_initial = F3_const if F3_const is not None else load
+    y3 = y2 + rig.wire_rest_length_m + F3_initial / rig.wire_stiffness_N_m
+    Fe = load.copy() if load_kind == "qrf" else np.zeros(n)  # motor 2 force, settled
+    return _Plant(y1, np.zeros(n), y2, np.zeros(n), y3, np.zeros(n), np.zeros(n), Fe,
+                  np.zeros(n))
+
+
+class _Mechanics:
+    """Forces and accelerations of the plant, one RK4 period with exact lags, friction."""
+
+    def __init__(self, rig: Rig, muscle, geometry, load_kind, load, rv: _RunValues):
+        self.rig, self.load_kind, self.load, self.rv = rig, load_kind, load, rv
+        self.k, self.l0 = muscle.k_SE_N_m, geometry.l_SE0_m
+        self.m1, self.m2 = rig.motor_mass_kg, rig.carriage_mass_kg
+        self.tau_i = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
+        self.tau_2 = 1.0 / (2.0 * np.pi * rig.motor2_bandwidth_Hz)
+        self.h = 1.0 / (rig.control_rate_Hz * rig.substeps)
+
+    def se_force(self, y1, v1, y2, v2):
+        ext = y2 - y1 - self.l0
+        taut = ext > 0
+        return np.where(taut, np.maximum(0.0, self.k * ext + self.rig.se_damping_N_s_m
+                                         * (v2 - v1)), 0.0)  # Eq. 16 + serial damping
+
+    def accelerations(self, y1, v1, y2, v2, y3, v3, T, Fe, held):
+        rig, rv = self.rig, self.rv
+        F_se = self.se_force(y1, v1, y2, v2)
+        a1 = (F_se - T - rv.c1 * v1) / self.m1
+        stretch = y3 - y2 - rig.wire_rest_length_m
+        F_w = np.where(stretch > 0, np.maximum(
+            0.0, rig.wire_stiffness_N_m * stretch + rig.wire_damping_N_s_m * (v3 - v2)), 0.0)
+        a2 = (F_w - F_se) / self.m2
+        F3 = rv.F3_const if rv.F3_const is not None else Fe
+        a3 = (F3 - F_w - rv.c3 * v3) / rv.m3
+        return a1, np.where(held, 0.0, a2), np.where(held, 0.0, a3)
+
+    def derivs(self, st, T, Fe, held):
+        y1, v1, y2, v2, y3, v3 = st
+        a1, a2, a3 = self.accelerations(y1, v1, y2, v2, y3, v3, T, Fe, held)
+        return (v1, a1, np.where(held, 0.0, v2), a2, np.where(held, 0.0, v3), a3)
+
+    def substep(self, p: _Plant, t_s, F_cmd):
+        """One RK4 substep with the command held (ZOH); the lags exact; dry friction as a
+        bounded impulse afterwards (stick or slip)."""
+        rig, rv, h = self.rig, self.rv, self.h
+        held = t_s < rv.release_s
+
+        def lag(x0, target, tau, dtau):
+            return target + (x0 - target) * np.exp(-dtau / tau)
+
+        T_mid, T_end = lag(p.T, F_cmd, self.tau_i, 0.5 * h), lag(p.T, F_cmd, self.tau_i, h)
+        qrf = self.load_kind == "qrf"
+        Fe_mid = lag(p.Fe, self.load, self.tau_2, 0.5 * h) if qrf else p.Fe
+        Fe_end = lag(p.Fe, self.load, self.tau_2, h) if qrf else p.Fe
+        st = (p.y1, p.v1, p.y2, p.v2, p.y3, p.v3)
+        k1 = self.derivs(st, p.T, p.Fe, held)
+        k2 = self.derivs(_add(st, k1, 0.5 * h), T_mid, Fe_mid, held)
+        k3 = self.derivs(_add(st, k2, 0.5 * h), T_mid, Fe_mid, held)
+        k4 = self.derivs(_add(st, k3, h), T_end, Fe_end, held)
+        y1, v1, y2, v2, y3, v3 = (x + h / 6.0 * (a + 2.0 * b + 2.0 * c + e)
+                                  for x, a, b, c, e in zip(st, k1, k2, k3, k4))
+        v1n = _coulomb_impulse(v1, rv.Fc1, self.m1, h, rig.motor_stribeck_N,
+                               rig.motor_stribeck_velocity_m_s)
+        v2n = np.where(held, 0.0, _coulomb_impulse(v2, rv.Fc2, self.m2, h))
+        v3n = np.where(held, 0.0, _coulomb_impulse(v3, rv.Fc3, rv.m3, h))
+        p.y1, p.y2, p.y3 = y1 + (v1n - v1) * h, y2 + (v2n - v2) * h, y3 + (v3n - v3) * h
+        p.v1, p.v2, p.v3 = v1n, v2n, v3n
+        p.T, p.Fe = T_end, Fe_end
+        if rig.loadcell_bandwidth_Hz > 0:  # load cell + amplifier: first-order lag
+            a = 1.0 - np.exp(-2.0 * np.pi * rig.loadcell_bandwidth_Hz * h)
+            p.F_cell = p.F_cell + a * (self.se_force(p.y1, p.v1, p.y2, p.v2) - p.F_cell)
+
+
+def recording_chain_velocity_m_s(y_m, rate_Hz, cutoff_Hz, order):
+    """The recording chain's velocity of a sampled position (what a Simulink model can do in
+    real time): backward difference, then a causal Butterworth low-pass of ``order`` and
+    ``cutoff_Hz``, started at rest (positions are held before release)."""
+    from scipy.signal import butter, lfilter
+
+    dy = np.diff(y_m, axis=-1, prepend=y_m[..., :1]) * rate_Hz
+    b, a = butter(int(order), float(cutoff_Hz), fs=float(rate_Hz))
+    return lfilter(b, a, dy, axis=-1)
 
 
 def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng):
@@ -326,130 +536,46 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
 
     load_kind: "qrf" (``load`` = F_ext_N per run, second motor) or "qrm" (``load`` =
     mass_kg per run, weight over the wheel).  Time runs from -t_release_s (SE slack, q_AE = 1)
-    to t_after_s after the release command.
+    to t_after_s after the release command.  Per tick: sensors, controller, one period of
+    the plant (``rig.substeps`` RK4 substeps).
     """
     load = np.asarray(load, dtype=float)
     n = load.size
-    f_c = rig.control_rate_Hz
-    dt = 1.0 / f_c
-    n_ticks = int(round((t_release_s + t_after_s) * f_c)) + 1
+    dt = 1.0 / rig.control_rate_Hz
+    n_ticks = int(round((t_release_s + t_after_s) * rig.control_rate_Hz)) + 1
     time = np.round(-t_release_s + dt * np.arange(n_ticks), 9)
     h = dt / rig.substeps
-
-    # per-run variation (seeded): friction scatter, magnet release, sensor noise
-    def scatter(x):  # x: a scalar or one value per run (design studies)
-        if rig.friction_variation <= 0 or np.all(np.asarray(x) == 0):
-            return np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
-        return x * np.clip(1.0 + rig.friction_variation * rng.standard_normal(n), 0.0, None)
-
-    Fc1, c1 = scatter(rig.motor_coulomb_N), scatter(rig.motor_viscous_N_s_m)
-    Fc2 = scatter(rig.carriage_coulomb_N)
-    release = np.maximum(0.0, rig.magnet_delay_s + rig.magnet_jitter_s * rng.standard_normal(n))
-    noise = rig.loadcell_noise_N * rng.standard_normal((n, n_ticks))
-
-    m1 = rig.motor_mass_kg
-    m2 = rig.carriage_mass_kg
-    k, l0 = muscle.k_SE_N_m, geometry.l_SE0_m
-    c_se, kw, cw = rig.se_damping_N_s_m, rig.wire_stiffness_N_m, rig.wire_damping_N_s_m
-    m3, F3_const, Fc3, c3 = _load_side(rig, load_kind, load, scatter)
-    tau_i = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
-    tau_2 = 1.0 / (2.0 * np.pi * rig.motor2_bandwidth_Hz)
-    F_AE = ae_force_N(muscle.q_AE, muscle.F_max_N)  # Eq. 6
-
-    # initial state: SE slack, motor at rest, the load hanging on the stretched wire
-    y1 = np.full(n, geometry.l_CE_hold_m - l0 + geometry.initial_slack_m)
-    y1_start = y1.copy()
-    v1 = np.zeros(n)
-    y2 = np.full(n, geometry.l_CE_hold_m)
-    v2 = np.zeros(n)
-    l_w0 = WIRE_REST_LENGTH_M
-    F3_initial = F3_const if F3_const is not None else load
-    y3 = y2 + l_w0 + F3_initial / kw
-    v3 = np.zeros(n)
-    T = np.zeros(n)  # rope force of motor 1 (N)
-    Fe = load.copy() if load_kind == "qrf" else np.zeros(n)  # motor 2 force, settled
-
-    rec_y1 = np.empty((n, n_ticks))
-    rec_y2 = np.empty((n, n_ticks))
-    rec_F = np.empty((n, n_ticks))
-    true_y2 = np.empty((n, n_ticks))
-    true_F = np.empty((n, n_ticks))
+    rv = _run_values(rig, load_kind, load, n_ticks, rng)
+    mech = _Mechanics(rig, muscle, geometry, load_kind, load, rv)
+    ctrl = _Controller(rig, muscle, n)
+    p = _initial_plant(rig, geometry, load_kind, load, rv.F3_const)
+    y1_start = p.y1.copy()
+    out = {k: np.empty((n, n_ticks)) for k in ("y1", "y2", "F", "true_y2", "true_F")}
     sat = np.zeros((n, n_ticks), dtype=bool)
     floor_hit = np.zeros((n, n_ticks), dtype=bool)
-
-    def se_force(y1, v1, y2, v2):
-        ext = y2 - y1 - l0
-        taut = ext > 0
-        return np.where(taut, np.maximum(0.0, k * ext + c_se * (v2 - v1)), 0.0)  # Eq. 16 + damping
-
-    def accelerations(t, y1, v1, y2, v2, y3, v3, T, Fe, held):
-        F_se = se_force(y1, v1, y2, v2)
-        a1 = (F_se - T - c1 * v1) / m1
-        stretch = y3 - y2 - l_w0
-        F_w = np.where(stretch > 0, np.maximum(0.0, kw * stretch + cw * (v3 - v2)), 0.0)
-        a2 = (F_w - F_se) / m2
-        F3 = F3_const if F3_const is not None else Fe
-        a3 = (F3 - F_w - c3 * v3) / m3
-        a2 = np.where(held, 0.0, a2)
-        a3 = np.where(held, 0.0, a3)
-        return a1, a2, a3
-
-    y1m_prev = None
-    v_f = np.zeros(n)
-    alpha = 1.0 - np.exp(-2.0 * np.pi * rig.velocity_filter_Hz * dt)
     for i in range(n_ticks):
-        t = time[i]
-        # --- sensors (sampled at the start of the period) ---
-        F_true = se_force(y1, v1, y2, v2)
-        y1m, y2m, Fm = _sensors(rig, y1_start, y1, y2, F_true, noise[:, i])
-        rec_y1[:, i], rec_y2[:, i], rec_F[:, i] = y1m, y2m, Fm
-        true_y2[:, i], true_F[:, i] = y2, F_true
+        F_true = mech.se_force(p.y1, p.v1, p.y2, p.v2)
+        F_read = p.F_cell if rig.loadcell_bandwidth_Hz > 0 else F_true
+        y1m, y2m, Fm = _sensors(rig, y1_start, p.y1, p.y2, F_read, rv.noise_N[:, i])
+        out["y1"][:, i], out["y2"][:, i], out["F"][:, i] = y1m, y2m, Fm
+        out["true_y2"][:, i], out["true_F"][:, i] = p.y2, F_true
         if i == n_ticks - 1:
             break
-        # --- controller: AE + PDE force law from its own readings (Eqs. 4-6) ---
-        v_raw = np.zeros(n) if y1m_prev is None else (y1m - y1m_prev) / dt
-        y1m_prev = y1m
-        v_f = v_f + alpha * (v_raw - v_f)
-        F_cmd, sat[:, i], floor_hit[:, i] = _command_N(muscle, F_AE, Fm, v_f,
-                                                       rig.motor_force_max_N)
-        # --- plant over one period: RK4 substeps, lags exact (inputs held, ZOH) ---
+        F_cmd, sat[:, i], floor_hit[:, i] = ctrl.command(y1m, Fm)
         for s in range(rig.substeps):
-            ts = t + s * h
-            held = ts < release
-
-            def lag(x0, target, tau, dtau):
-                return target + (x0 - target) * np.exp(-dtau / tau)
-
-            T_mid, T_end = lag(T, F_cmd, tau_i, 0.5 * h), lag(T, F_cmd, tau_i, h)
-            Fe_mid = lag(Fe, load, tau_2, 0.5 * h) if load_kind == "qrf" else Fe
-            Fe_end = lag(Fe, load, tau_2, h) if load_kind == "qrf" else Fe
-            st = (y1, v1, y2, v2, y3, v3)
-            k1 = _derivs(accelerations, ts, st, T, Fe, held)
-            k2 = _derivs(accelerations, ts + 0.5 * h, _add(st, k1, 0.5 * h), T_mid, Fe_mid, held)
-            k3 = _derivs(accelerations, ts + 0.5 * h, _add(st, k2, 0.5 * h), T_mid, Fe_mid, held)
-            k4 = _derivs(accelerations, ts + h, _add(st, k3, h), T_end, Fe_end, held)
-            y1, v1, y2, v2, y3, v3 = (
-                x + h / 6.0 * (a + 2.0 * b + 2.0 * c + e)
-                for x, a, b, c, e in zip(st, k1, k2, k3, k4)
-            )
-            # Coulomb friction: bounded impulse per substep (stick or slip)
-            v1n = _coulomb_impulse(v1, Fc1, m1, h)
-            v2n = np.where(held, 0.0, _coulomb_impulse(v2, Fc2, m2, h))
-            v3n = np.where(held, 0.0, _coulomb_impulse(v3, Fc3, m3, h))
-            y1, y2, y3 = y1 + (v1n - v1) * h, y2 + (v2n - v2) * h, y3 + (v3n - v3) * h
-            v1, v2, v3 = v1n, v2n, v3n
-            T, Fe = T_end, Fe_end
-    return Recording(time, rec_y1, rec_y2, rec_F, release, true_y2, true_F, sat, floor_hit)
+            mech.substep(p, time[i] + s * h, F_cmd)
+    v1 = v2 = None
+    if rig.recording_velocity_filter_Hz > 0:
+        v1, v2 = (recording_chain_velocity_m_s(out[k], rig.control_rate_Hz,
+                                               rig.recording_velocity_filter_Hz,
+                                               rig.recording_velocity_filter_order)
+                  for k in ("y1", "y2"))
+    return Recording(time, out["y1"], out["y2"], out["F"], rv.release_s, out["true_y2"],
+                     out["true_F"], sat, floor_hit, v1, v2)
 
 
 def _add(st, ks, f):
     return tuple(x + f * dx for x, dx in zip(st, ks))
-
-
-def _derivs(acc, t, st, T, Fe, held):
-    y1, v1, y2, v2, y3, v3 = st
-    a1, a2, a3 = acc(t, y1, v1, y2, v2, y3, v3, T, Fe, held)
-    return (v1, a1, np.where(held, 0.0, v2), a2, np.where(held, 0.0, v3), a3)
 
 
 def _seeded_rng(seed, muscle_name, dataset):
@@ -493,6 +619,8 @@ def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=N
         "motor_saturated": rec.motor_saturated.ravel(),
         "damping_at_floor": rec.damping_at_floor.ravel(),
     }
+    if rec.v2_m_s is not None:  # the recording chain's velocities (recording_velocity_*)
+        out["v1_m_s"], out["v2_m_s"] = rec.v1_m_s.ravel(), rec.v2_m_s.ravel()
     if seeds is not None:
         out["seed"] = np.repeat(np.asarray(seeds, dtype=np.int64), k)
     return out

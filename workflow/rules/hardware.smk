@@ -103,6 +103,7 @@ rule calibrate_rig:
     output:
         search="results/calibration/{muscle}/search.parquet",
         rig="results/calibration/{muscle}/rig_calibrated.yaml",
+        sensitivity="results/calibration/{muscle}/sensitivity.parquet",
     log:
         "results/logs/{muscle}/calibrate_rig.log",
     benchmark:
@@ -119,8 +120,16 @@ rule calibrate_rig:
         model=config["model"],
         extract=config["extract"],
         fit=config["fit"],
-        # stage 2 of the calibration (docs/calibration.md): Nelder-Mead from the config's
-        # values with the full repeats; stage 1 was n_lhs 30, n_nelder_mead 80, repeats 2/1
-        search={"n_lhs": 0, "n_nelder_mead": 60, "qrf_repeats": 10, "qrm_repeats": 3},
+        # the second-pass calibration (docs/calibration.md): Levenberg-Marquardt from the
+        # config's values with the full repeats, within a 22-minute budget, then the
+        # sensitivity of every target to every value (+-10 % of its bound range)
+        search={
+            "n_iterations": 12,
+            "max_minutes": 22.0,
+            "jacobian_step": 0.05,
+            "profile_step": 0.1,
+            "qrf_repeats": 10,
+            "qrm_repeats": 3,
+        },
     script:
         "../scripts/calibrate_rig.py"

@@ -163,6 +163,16 @@ properties:
           loadcell_resolution_N: {$ref: "#/$defs/nonnegative"}
           friction_variation: {$ref: "#/$defs/nonnegative"}
           substeps: {$ref: "#/$defs/positive_integer"}
+          friction_compensation_fraction: {$ref: "#/$defs/fraction01"}
+          friction_compensation_velocity_m_s: {$ref: "#/$defs/positive"}
+          friction_compensation_force_N: {$ref: "#/$defs/positive"}
+          motor_stribeck_N: {$ref: "#/$defs/nonnegative"}
+          motor_stribeck_velocity_m_s: {$ref: "#/$defs/positive"}
+          loadcell_bandwidth_Hz: {$ref: "#/$defs/nonnegative"}
+          recording_velocity_filter_Hz: {$ref: "#/$defs/nonnegative"}
+          recording_velocity_filter_order: {$ref: "#/$defs/filter_order"}
+          damping_floor_fraction: {$ref: "#/$defs/fraction01"}
+          wire_rest_length_m: {$ref: "#/$defs/positive"}
   extract:
     type: object
     additionalProperties: false
@@ -174,6 +184,7 @@ properties:
       convergence_window_s: {type: number, exclusiveMinimum: 0}
       peak_rel_height: {type: number, exclusiveMinimum: 0, maximum: 1}
       peak_rel_prominence: {type: number, exclusiveMinimum: 0, maximum: 1}
+      isometric_window_s: {type: number, exclusiveMinimum: 0, description: "isometric force before release: mean over this window before the release command"}
   calibration:
     type: object
     additionalProperties: false
@@ -282,6 +293,22 @@ $defs:
     required: [value, unit, source]
     properties:
       value: {type: integer, minimum: 1}
+      unit: {type: string}
+      source: {type: string}
+  fraction01:
+    type: object
+    additionalProperties: false
+    required: [value, unit, source]
+    properties:
+      value: {type: number, minimum: 0, maximum: 1}
+      unit: {type: string}
+      source: {type: string}
+  filter_order:
+    type: object
+    additionalProperties: false
+    required: [value, unit, source]
+    properties:
+      value: {type: integer, minimum: 1, maximum: 8}
       unit: {type: string}
       source: {type: string}
   bounds_positive:

@@ -1,7 +1,9 @@
 """Rule calibrate_rig: search the rig's unknown values (within physical bounds) so that the
 emulated rig's fits come closest to the paper's hardware numbers.  Not part of `all`: its
 result is copied into config/config.yaml (hw.rig) so the default run does not repeat it.  Its
-noise comes from calibration.seeds only (the report's hw.seeds are never searched on)."""
+noise comes from calibration.seeds only (the report's hw.seeds are never searched on).  Also
+writes the sensitivity of every target to every searched value at the result
+(docs/calibration.md, "what determines what")."""
 
 import numpy as np
 import pandas as pd
@@ -29,15 +31,19 @@ ctx = dict(
     seed=list(params.seeds),
 )
 base = rig_values(params.hw["rig"])
+names = list(calibrate.SEARCHED)
 history, best, best_row = calibrate.search(
-    base, ctx, list(calibrate.BOUNDS), n_lhs=params.search["n_lhs"],
-    n_nelder_mead=params.search["n_nelder_mead"], seed=params.seeds[0], workers=snakemake.threads,
-    log=log.info,
+    base, ctx, names, n_iterations=params.search["n_iterations"],
+    workers=snakemake.threads, log=log.info, step=params.search["jacobian_step"],
+    max_minutes=params.search["max_minutes"],
 )
-hist = pd.DataFrame(history)
+sens, sens_history = calibrate.sensitivity(base, ctx, names, best, workers=snakemake.threads,
+                                           log=log.info, step=params.search["profile_step"])
+hist = pd.DataFrame(history + sens_history)
 hist["error"] = hist["error"].astype(str)
-write_parquet(snakemake.output.search, hist,
-              prov(snakemake, "calibration", seed=list(params.seeds)))
+meta = prov(snakemake, "calibration", seed=list(params.seeds))
+write_parquet(snakemake.output.search, hist, meta)
+write_parquet(snakemake.output.sensitivity, pd.DataFrame(sens), meta)
 rig = {k: dict(v) for k, v in params.hw["rig"].items()}
 for k, v in best.items():
     rig[k]["value"] = float(f"{v:.4g}")
