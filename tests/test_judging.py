@@ -11,6 +11,7 @@ from qrmuscle import calibrate, report_format, reproduction as rp
 from qrmuscle.calibrate import TARGETS
 
 FIT_COLS = ("D_PDE_max_N_s_m", "R_PDE", "r_squared")
+FIT_TARGETS = [n for n in TARGETS if n.startswith(("hw_qrf_", "hw_qrm_"))]
 
 
 def _seed_fits(values_by_ds, trusted=None, reasons=None):
@@ -76,6 +77,10 @@ def test_in_band_edges_open_and_nan():
     assert not rp.in_band(1.5, 2.0, 1.0)  # a swapped band holds nothing
 
 
+def test_the_targets_are_the_six_fit_bands_and_the_isometric_force():
+    assert len(FIT_TARGETS) == 6 and set(TARGETS) == {*FIT_TARGETS, "hw_isometric_force_N"}
+
+
 @pytest.mark.parametrize("name", list(TARGETS))
 def test_every_hardware_band_as_the_paper_states(name):
     """Each band contains its paper value and has the width the docs state (D: +-10 % QR_F,
@@ -88,11 +93,12 @@ def test_every_hardware_band_as_the_paper_states(name):
         "hw_qrm_D_PDE_max_N_s_m": (162.0, 121.5, 202.5),
         "hw_qrm_R_PDE": (0.14, 0.09, 0.19),
         "hw_qrm_r_squared": (0.80, 0.60, 0.95),
+        "hw_isometric_force_N": (13.39, 13.1222, 13.6578),  # Fig. 5's F_AE,max, +-2 %
     }[name]
     np.testing.assert_allclose((target, lo, hi), expected, rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", list(TARGETS))
+@pytest.mark.parametrize("name", FIT_TARGETS)
 @pytest.mark.parametrize("where, inside", [("lo", True), ("hi", True), ("below", False),
                                            ("above", False)])
 def test_hardware_row_judges_its_own_band_and_column(name, where, inside):
@@ -107,7 +113,7 @@ def test_hardware_row_judges_its_own_band_and_column(name, where, inside):
     assert row["fraction_within"] == (1.0 if inside else 0.0)
     assert row["kind"] == "reproduction" and row["n_seeds"] == 5
     # every other hardware row sits at its target: within
-    for other in TARGETS:
+    for other in FIT_TARGETS:
         if other != name:
             assert _hw_row(_table(_seed_fits(fits)), other[:6], other[7:])["within"]
 
@@ -182,19 +188,68 @@ def test_kinds_and_counts_identities_never_counted():
     t = _table(_seed_fits(_targets_fits())).reset_index()
     assert set(t["kind"]) == {"reproduction", "identity"}
     ident = t[t["kind"] == "identity"]["quantity"].tolist()
-    assert any("two velocity maxima" in q for q in ident)  # calibrated Fig. 5 signatures
     assert any("F_CE at v_max vs m g" in q for q in ident)
+    # Fig. 5's signatures are no calibration-loss terms (issue 14): predictions, counted
     fig5 = t[t["quantity"].str.contains("two velocity maxima|step")]
-    assert (fig5["note"].str.startswith("calibrated")).all()
+    assert len(fig5) == 2 and (fig5["kind"] == "reproduction").all()
+    assert fig5["note"].str.startswith("prediction").all() and not fig5["calibration_target"].any()
+    hw_fit = t[t["quantity"].str.contains("of Eq. 7")]
+    assert len(hw_fit) == 6 and hw_fit["calibration_target"].all()
     rep = t[t["kind"] == "reproduction"]
     line = report_format.count_line(t)
     assert line.startswith(f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**")
+    assert "6 of 6 calibration targets and 2 of 2 predictions within" in line
     # an identity that fails does not change the count of reproductions
     t2 = t.copy()
     t2.loc[t2["kind"] == "identity", "within"] = False
     assert report_format.count_line(t2).split(";")[0] == line.split(";")[0]
     non_hw = t[~t["source"].str.startswith("hw/")]
     assert (non_hw["n_seeds"] == 1).all()
+
+
+def _hw_points(iso_qrf, iso_qrm):
+    """Hardware points of two seeds with the given isometric forces per run."""
+    qrf = pd.DataFrame({"seed": [1, 1, 2, 2], "force_isometric_N": iso_qrf})
+    qrm = pd.DataFrame({"seed": [1, 1, 2, 2], "mass_kg": [0.1, 0.5, 0.1, 0.5],
+                        "n_maxima": [2, 1, 2, 1], "vmax_rank": [1, 2, 1, 2],
+                        "force_isometric_N": iso_qrm,
+                        "v_end_m_s": [-0.1, -0.02, -0.1, -0.02],
+                        "force_end_N": [0.981, 4.905, 0.981, 4.905]})
+    return qrf, qrm
+
+
+ISO_ROW = "hardware isometric force before release (median over runs) [N]"
+
+
+def test_isometric_row_median_per_seed_then_over_seeds_and_its_band():
+    # seed 1: runs 13.0, 13.2, 13.3, 13.4 -> 13.25; seed 2: 13.5, 13.6, 13.7, 13.8 -> 13.65
+    qrf, qrm = _hw_points([13.0, 13.2, 13.5, 13.6], [13.3, 13.4, 13.7, 13.8])
+    row = _table(_seed_fits(_targets_fits()), hw_qrf=qrf, hw_qrm=qrm).loc[ISO_ROW]
+    assert row["reproduced_value"] == pytest.approx(np.median([13.25, 13.65]))
+    assert row["within"] and row["fraction_within"] == 1.0 and row["n_seeds"] == 2
+    assert row["calibration_target"] and row["kind"] == "reproduction"
+    # the old rig's 10.7 N is far outside; 13.39 * 0.98 = 13.1222 is the lower edge
+    qrf, qrm = _hw_points([10.7] * 4, [10.8] * 4)
+    assert not _table(_seed_fits(_targets_fits()), hw_qrf=qrf, hw_qrm=qrm).loc[ISO_ROW, "within"]
+    qrf, qrm = _hw_points([13.12] * 4, [13.12] * 4)
+    assert not _table(_seed_fits(_targets_fits()), hw_qrf=qrf, hw_qrm=qrm).loc[ISO_ROW, "within"]
+
+
+def test_convergence_prediction_row_against_each_seeds_qrf_fit():
+    from qrmuscle.theory import hyperbola_velocity_m_s
+
+    sf = _seed_fits(_targets_fits(n=2))
+    sf["seed"] = sf["seed"] - 99  # seeds 1, 2 as in the points
+    D, R = TARGETS["hw_qrf_D_PDE_max_N_s_m"][0], TARGETS["hw_qrf_R_PDE"][0]
+    qrf, qrm = _hw_points([13.39] * 4, [13.39] * 4)
+    v = hyperbola_velocity_m_s(qrm["force_end_N"].to_numpy(), 13.39, D, R, 0.0)
+    q = ("hardware QR_M convergence points vs the hardware QR_F fit (Eq. 7): median relative "
+         "velocity deviation")
+    for factor, dev, inside in ((1.05, 0.05, True), (1.2, 0.2, False)):
+        pts = qrm.assign(v_end_m_s=v * factor)
+        row = _table(sf, hw_qrf=qrf, hw_qrm=pts).loc[q]
+        assert row["reproduced_value"] == pytest.approx(dev, rel=1e-9)
+        assert bool(row["within"]) is inside and row["note"].startswith("prediction")
 
 
 def test_row_kind_must_be_known():
@@ -217,11 +272,10 @@ def test_loss_zero_at_targets_and_each_term_in_half_band_units():
         half = (hi - lo) / 2
         assert calibrate.loss(_metrics(**{name: hi})) == pytest.approx(((hi - target) / half) ** 2)
         assert calibrate.loss(_metrics(**{name: lo})) == pytest.approx(((target - lo) / half) ** 2)
-        assert calibrate.loss(_metrics(**{name: np.nan})) == 100.0
-    assert calibrate.loss(_metrics(fraction_two_maxima=0.0)) == 4.0
-    assert calibrate.loss(_metrics(second_maximum_takes_over=False)) == 1.0
+        assert calibrate.loss(_metrics(**{name: np.nan})) == calibrate.NAN_RESIDUAL ** 2
+    # Fig. 5's signatures are predictions: they do not enter the loss
     assert calibrate.loss(_metrics(fraction_two_maxima=0.0,
-                                   second_maximum_takes_over=False)) == 5.0
+                                   second_maximum_takes_over=False)) == 0.0
 
 
 def test_calibration_within_inclusive_edges_per_name():

@@ -86,8 +86,9 @@ def test_full_run_numbers_are_the_physics(finished):
     assert par["D_PDE_max_N_s_m"] == pytest.approx((A + F) / B, rel=1e-12)  # Eq. 12
     qrf = read_parquet(wd / "results" / M / "sim" / "qrf_points.parquet")
     hyp = -B * (F - qrf["force_N"]) / (qrf["force_N"] + A)  # Eq. 8
-    # integrated with the load's lag: within the computed bound (reproduction row), here < 1 %
-    np.testing.assert_allclose(qrf["velocity_m_s"], hyp, rtol=1e-2)
+    # integrated with the load's lag: within the computed bound (the reproduction row below
+    # judges each force against it), which is ~1e-4 relative for this muscle
+    np.testing.assert_allclose(qrf["velocity_m_s"], hyp, rtol=1e-3)
     rep = read_parquet(wd / "results" / M / "reproduction.parquet").set_index("quantity")
     qrf_row = rep.loc[[q for q in rep.index if q.startswith("simulated QR_F")][0]]
     assert qrf_row["kind"] == "reproduction" and qrf_row["within"]

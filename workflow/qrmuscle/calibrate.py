@@ -146,7 +146,10 @@ def loss(metrics):
 
 
 def within(metrics):
-    return {n: bool(lo <= metrics[n] <= hi) for n, (_, lo, hi) in TARGETS.items()}
+    """Per target: inside its band?  (Targets a row lacks, e.g. the isometric force in the
+    first-pass search logs, are left out.)"""
+    return {n: bool(lo <= metrics[n] <= hi) for n, (_, lo, hi) in TARGETS.items()
+            if n in metrics}
 
 
 def to_unit(values, names):
@@ -300,3 +303,34 @@ def rank(row):
     if not np.isfinite(row["loss"]):
         return (1, np.inf)
     return (-sum(within(row).values()), row["loss"])
+
+
+# the second-pass mechanisms and the value that switches each one off (rig.Rig's default)
+MECHANISMS_OFF = {
+    "friction compensation": {"friction_compensation_fraction": 0.0},
+    "Stribeck friction": {"motor_stribeck_N": 0.0},
+    "load cell lag": {"loadcell_bandwidth_Hz": 0.0},
+    "recording chain velocity": {"recording_velocity_filter_Hz": 0.0},
+}
+
+
+def ablation(base, ctx, workers=2, log=print):
+    """The rig as configured, then with each second-pass mechanism switched off alone, then
+    with all of them off: one row per variant with the targets' metrics, the predictions,
+    the loss and the bands met (evaluated on ``ctx["seed"]``, e.g. the report seeds)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    variants = [("as configured", {})] + [(f"without {k}", v) for k, v in MECHANISMS_OFF.items()]
+    variants.append(("all four off", {k: x for v in MECHANISMS_OFF.values()
+                                      for k, x in v.items()}))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        res = list(pool.map(_evaluate_point, [(base, v, ctx) for _, v in variants]))
+    rows = []
+    for (label, changed), (_, m, err) in zip(variants, res):
+        row = {"variant": label, "changed": ", ".join(f"{k}={v:g}" for k, v in changed.items()),
+               "error": err}
+        if m is not None:
+            row.update({**m, "loss": loss(m), "bands_met": int(sum(within(m).values()))})
+        log(f"{label}: {row.get('loss', 'failed')}")
+        rows.append(row)
+    return rows

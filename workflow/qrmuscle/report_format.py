@@ -17,9 +17,40 @@ def number_text(x) -> str:
 
 def count_line(table) -> str:
     rep = table[table["kind"] == "reproduction"]
-    return (f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**; "
+    line = (f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**; "
             f"{int((table['kind'] == 'identity').sum())} identities reported apart (never "
             "counted).")
+    if "calibration_target" in rep:
+        tgt = rep[rep["calibration_target"]]
+        pred = rep[_is_prediction(rep)]
+        line += (f" Hardware: {int(tgt['within'].sum())} of {len(tgt)} calibration targets "
+                 f"and {int(pred['within'].sum())} of {len(pred)} predictions within.")
+    return line
+
+
+def _is_prediction(table):
+    return table["note"].astype(str).str.startswith("prediction")
+
+
+def _role(r) -> str:
+    if getattr(r, "calibration_target", False):
+        return "target"
+    return "prediction" if str(r.note).startswith("prediction") else ""
+
+
+def _note(r) -> str:
+    """The row's note without the standard text its role already says."""
+    n = str(r.note)
+    for head in ("calibration target: ", "prediction: "):
+        if n.startswith(head):
+            n = n.split("; ", 1)[1] if "; " in n else ""
+    return n
+
+
+ROLE_FOOTNOTE = ("Role: *target*: a number the rig's calibration aimed at, on its own seeds "
+                 "(calibration.seeds), judged here on the report seeds (hw.seeds); "
+                 "*prediction*: no term of the calibration's loss, the calibrated rig "
+                 "makes it or not.")
 
 
 def _seeds_cell(r) -> str:
@@ -34,20 +65,22 @@ def markdown_body(table) -> str:
     out = [count_line(table), ""]
     for kind, title in (("reproduction", "Reproductions (the pipeline could have produced "
                                          "another number)"),
-                        ("identity", "Identities (hold by construction or by calibration; "
-                                     "they check the implementation)")):
+                        ("identity", "Identities (hold by construction; they check the "
+                                     "implementation)")):
         sub = table[table["kind"] == kind]
         if sub.empty:
             continue
-        out += [f"{title}:", "", "| quantity | paper | pipeline | tolerance | within | seeds |",
-                "| --- | --- | --- | --- | --- | --- |"]
+        out += [f"{title}:", "",
+                "| quantity | paper | pipeline | tolerance | within | seeds | role |",
+                "| --- | --- | --- | --- | --- | --- | --- |"]
         for r in sub.itertuples():
             within = "yes" if r.within else "**outside**"
-            if r.note:
-                within += f" ({r.note})"
+            if _note(r):
+                within += f" ({_note(r)})"
             out.append(f"| {r.quantity} | {r.paper_text} | {r.value_text} | {r.tolerance} | "
-                       f"{within} | {_seeds_cell(r)} |")
+                       f"{within} | {_seeds_cell(r)} | {_role(r)} |")
         out.append("")
+    out += [ROLE_FOOTNOTE, ""]
     return "\n".join(out)
 
 
@@ -60,12 +93,13 @@ def markdown(table, muscle, paper_muscle=True) -> str:
     return "\n".join(lines) + "\n" + markdown_body(table)
 
 
-def seed_table_markdown(seed_fits, oscillations) -> str:
-    """Per report seed: the six hardware fit values (with trust) and Fig. 5's signatures
-    (``oscillations``: {seed: calibrate.oscillation_metrics}, see
-    ``reproduction.seed_oscillations``; docs/calibration.md quotes the table)."""
+def seed_table_markdown(seed_fits, oscillations, isometric_N=None) -> str:
+    """Per report seed: the six hardware fit values (with trust), the isometric force before
+    release (``isometric_N``: {seed: N}, optional) and Fig. 5's signatures (``oscillations``:
+    {seed: calibrate.oscillation_metrics}, see ``reproduction.seed_oscillations``;
+    docs/calibration.md quotes the table)."""
     cols = ["seed", "QR_F D [N s/m]", "QR_F R", "QR_F R^2", "QR_M D [N s/m]", "QR_M R",
-            "QR_M R^2", "two maxima", "step"]
+            "QR_M R^2", *(["F_iso [N]"] if isometric_N else []), "two maxima", "step"]
     out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
     for seed in sorted(seed_fits["seed"].unique()):
         cells = [str(int(seed))]
@@ -74,6 +108,8 @@ def seed_table_markdown(seed_fits, oscillations) -> str:
             for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
                 cell = number_text(float(r[c]))
                 cells.append(cell if r["trusted"] else f"{cell} (not trusted: {r['trust_reason']})")
+        if isometric_N:
+            cells.append(f"{isometric_N[seed]:.3f}")
         osc = oscillations[seed]
         cells += [f"{osc['fraction_two_maxima'] * 100:.0f} %",
                   "yes" if osc["second_maximum_takes_over"] else "no"]
@@ -93,3 +129,49 @@ def html_table(df, title: str, caption: str = "", float_format="{:.6g}") -> str:
             "<style>table{border-collapse:collapse;font-family:sans-serif;font-size:90%}"
             "td,th{padding:2px 8px;border-bottom:1px solid #ccc;text-align:right}</style>"
             f"</head><body>\n<h3>{title}</h3>\n{cap}{body}\n</body></html>")
+
+
+def _target_label(name) -> str:
+    return {"hw_qrf_D_PDE_max_N_s_m": "QR_F D", "hw_qrf_R_PDE": "QR_F R",
+            "hw_qrf_r_squared": "QR_F R²", "hw_qrm_D_PDE_max_N_s_m": "QR_M D",
+            "hw_qrm_R_PDE": "QR_M R", "hw_qrm_r_squared": "QR_M R²",
+            "hw_isometric_force_N": "F_iso"}[name]
+
+
+def sensitivity_markdown(sens, targets, pinned_min=0.5) -> str:
+    """docs/calibration.md's "what determines what": per rig value, each target's change in
+    band half-widths when the value moves by +-``unit_step`` of its bound range, the loss at
+    both ends and at the value, and the target it moves most (none below ``pinned_min``: the
+    paper's numbers do not determine the value there)."""
+    names = list(targets)
+    cols = ["value"] + [_target_label(n) for n in names] + ["loss −", "loss", "loss +",
+                                                            "moves most"]
+    out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+    for r in sens.itertuples():
+        d = np.array([getattr(r, f"d_{n}") for n in names])
+        k = int(np.argmax(np.abs(d)))
+        most = (f"{_target_label(names[k])} ({d[k]:+.2f})" if abs(d[k]) >= pinned_min
+                else "nothing (not determined)")
+        out.append("| " + " | ".join([f"`{r.value}`"] + [f"{x:+.2f}" for x in d] + [
+            f"{r.loss_minus:.2f}", f"{r.loss_at:.2f}", f"{r.loss_plus:.2f}", most]) + " |")
+    return "\n".join(out) + "\n"
+
+
+def ablation_markdown(abl, targets) -> str:
+    """docs/calibration.md's "what each mechanism does": the rig's targets and predictions
+    as configured and with each second-pass mechanism off (calibrate.ablation)."""
+    names = list(targets)
+    cols = (["variant"] + [_target_label(n) for n in names] +
+            ["bands met", "two maxima", "step", "convergence dev."])
+    out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+    for r in abl.to_dict("records"):
+        if r.get("error"):
+            out.append(f"| {r['variant']} | failed: {r['error']} |")
+            continue
+        cells = [r["variant"]] + [number_text(float(r[n])) for n in names]
+        cells += [f"{int(r['bands_met'])} of {len(names)}",
+                  f"{r['fraction_two_maxima'] * 100:.0f} %",
+                  "yes" if r["second_maximum_takes_over"] else "no",
+                  f"{r['convergence_deviation']:.3f}"]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"

@@ -1,8 +1,10 @@
 """The reproduction table: every number of SPEC section 6 beside the pipeline's value.
 
 Each row has a ``kind``: ``reproduction`` (the pipeline could have produced another number, so
-"within" says the paper is reproduced) or ``identity`` (holds by construction or was tuned to
-hold: it checks the implementation, is reported, and never counts as a reproduction).
+"within" says the paper is reproduced) or ``identity`` (holds by construction: it checks the
+implementation, is reported, and never counts as a reproduction).  Among the hardware
+reproductions, ``calibration_target`` marks the numbers the rig's calibration aimed at (on
+its own seeds); the others (Fig. 5's signatures, the convergence points) are predictions.
 Hardware rows are judged on the report seeds (``hw.seeds``, disjoint from the calibration's):
 the value is the median over the seeds whose fit is trusted, ``n_seeds`` counts those seeds,
 ``fraction_within`` is the fraction of *all* report seeds whose own value lies in the band (a
@@ -14,13 +16,19 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .calibrate import TARGETS, oscillation_metrics
+from .calibrate import TARGETS, convergence_deviation, oscillation_metrics
 from .report_format import number_text
 from .theory import PAPER_MUSCLE, G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
 
 KINDS = ("reproduction", "identity")
-CALIBRATED_NOTE = ("calibrated: a term of the rig calibration's loss (calibrate.loss), so it "
-                   "holds by tuning")
+TARGET_NOTE = ("calibration target: the rig's unknown values were searched on "
+               "calibration.seeds (config hw.rig: each value's source), judged here on the "
+               "report seeds")
+PREDICTION_NOTE = ("prediction: not a term of the rig calibration's loss (calibrate.loss); "
+                   "the calibrated rig makes it or not")
+# Fig. 5: the convergence points "lie close on" the hardware QR_F relation; "close" fixed
+# before the rig was calibrated: median relative velocity deviation within 10 %
+CONVERGENCE_CLOSE = 0.10
 
 
 def in_band(value, lower, upper, lower_open=False, upper_open=False):
@@ -34,7 +42,7 @@ def in_band(value, lower, upper, lower_open=False, upper_open=False):
 
 def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=None,
          kind="reproduction", note="", lower_open=False, value_text=None, n_seeds=1,
-         fraction_within=None, n_seeds_untrusted=0):
+         fraction_within=None, n_seeds_untrusted=0, calibration_target=False):
     if kind not in KINDS:
         raise ValueError(f"kind {kind!r} is not one of {KINDS}")
     ok = bool(in_band(value, lower, upper, lower_open))
@@ -54,6 +62,7 @@ def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=Non
         "n_seeds": int(n_seeds),
         "n_seeds_untrusted": int(n_seeds_untrusted),
         "fraction_within": float(ok) if fraction_within is None else float(fraction_within),
+        "calibration_target": bool(calibration_target),
         "source": source,
     }
 
@@ -86,15 +95,17 @@ def seed_median_row(quantity, name, per_seed, source):
         return _row(quantity, target, np.nan, lo, hi, tol, source,
                     value_text="not trusted: " + " | ".join(reasons), n_seeds=0,
                     fraction_within=0.0, n_seeds_untrusted=n_all,
-                    note=f"no trusted fit among {n_all} seeds")
+                    note=f"{TARGET_NOTE}; no trusted fit among {n_all} seeds",
+                    calibration_target=True)
     med = float(np.median(vals[trusted]))
-    note = ""
+    note = TARGET_NOTE
     if n_ok < n_all:
         bad = per_seed.loc[~trusted]
-        note = "median of the trusted seeds; excluded (not trusted): " + "; ".join(
+        note += "; median of the trusted seeds; excluded (not trusted): " + "; ".join(
             f"seed {int(s)}: {r}" for s, r in zip(bad["seed"], bad["trust_reason"]))
     return _row(quantity, target, med, lo, hi, tol, source, n_seeds=n_ok,
-                fraction_within=frac, n_seeds_untrusted=n_all - n_ok, note=note)
+                fraction_within=frac, n_seeds_untrusted=n_all - n_ok, note=note,
+                calibration_target=True)
 
 
 def qrf_row(qrf_check):
@@ -114,7 +125,8 @@ def qrf_row(qrf_check):
 
 
 def reproduction_table(par, sim_qrf_check, sim_qrm, convergence, seed_fits, hw_qrm,
-                       kappa_points=None, F_s0_N=None, convergence_tolerance=0.01):
+                       kappa_points=None, F_s0_N=None, convergence_tolerance=0.01,
+                       hw_qrf=None):
     """Rows: derived parameters, simulated QR_F, hardware fits (medians over report seeds),
     kappa_v at the peak, convergence at a fixed horizon, QR_M against the spring-mass line,
     the hardware's Fig. 5 signatures and the implementation identities.
@@ -158,31 +170,74 @@ def reproduction_table(par, sim_qrf_check, sim_qrm, convergence, seed_fits, hw_q
         rows.append(_row("QR_M v_max vs spring-mass line (Eq. A11): median relative difference",
                          0.0, sdev, 0.0, 0.05, "<= 5 % ('very similar')",
                          "sim/qrm_points.parquet", "very similar"))
+    if hw_qrf is not None:
+        rows += isometric_rows(hw_qrf, hw_qrm)
     rows += fig5_rows(hw_qrm)
+    rows += convergence_rows(hw_qrm, seed_fits, F)
     rows += identity_rows(sim_qrm, kappa_points)
     table = pd.DataFrame(rows)
     table["paper_muscle"] = is_paper_muscle(par)  # the paper's numbers are targets only then
     return table
 
 
+def _per_seed(points):
+    return points.groupby("seed", sort=True) if "seed" in points else [(None, points)]
+
+
+def isometric_rows(hw_qrf, hw_qrm):
+    """The isometric force before release (Fig. 5, Sect. 3: F_CE = F_AE,max = 13.39 N at the
+    start of every run): per report seed the median over the runs of both sweeps, the row's
+    value the median over seeds.  A calibration target, judged on the report seeds."""
+    if "force_isometric_N" not in hw_qrm or "force_isometric_N" not in hw_qrf:
+        return []
+    cols = ["force_isometric_N", *(["seed"] if "seed" in hw_qrf and "seed" in hw_qrm else [])]
+    both = pd.concat([hw_qrf[cols], hw_qrm[cols]])
+    per = np.array([float(np.median(g["force_isometric_N"])) for _, g in _per_seed(both)])
+    target, lo, hi = TARGETS["hw_isometric_force_N"]
+    return [_row("hardware isometric force before release (median over runs) [N]", target,
+                 float(np.median(per)), lo, hi, "+-2 %", "hw/qrf_points.parquet, "
+                 "hw/qrm_points.parquet", "F_AE,max = 13.39", note=TARGET_NOTE,
+                 n_seeds=len(per), fraction_within=float(np.mean(in_band(per, lo, hi))),
+                 calibration_target=True)]
+
+
+def convergence_rows(hw_qrm, seed_fits, F_max_N):
+    """Fig. 5: the QR_M convergence points lie close on the hardware QR_F relation.  Per report
+    seed the median relative deviation of v_end from Eq. 7 with that seed's hardware QR_F fit
+    (seeds whose QR_F fit is not trusted are left out); a prediction."""
+    if hw_qrm is None or hw_qrm.empty or seed_fits is None or "seed" not in hw_qrm:
+        return []
+    fits = seed_fits[(seed_fits["dataset"] == "hw_qrf") & seed_fits["trusted"]].set_index("seed")
+    dev = np.array([convergence_deviation(g, fits.loc[s, "D_PDE_max_N_s_m"],
+                                          fits.loc[s, "R_PDE"], F_max_N)
+                    for s, g in _per_seed(hw_qrm) if s in fits.index])
+    if dev.size == 0:
+        return []
+    return [_row("hardware QR_M convergence points vs the hardware QR_F fit (Eq. 7): median "
+                 "relative velocity deviation", 0.0, float(np.median(dev)), 0.0,
+                 CONVERGENCE_CLOSE, f"<= {CONVERGENCE_CLOSE:g} ('lie close on')",
+                 "hw/qrm_points.parquet, hw/seed_fits.parquet", "close to the QR_F relation",
+                 note=PREDICTION_NOTE, n_seeds=dev.size,
+                 fraction_within=float(np.mean(in_band(dev, 0.0, CONVERGENCE_CLOSE))))]
+
+
 def fig5_rows(hw_qrm):
     """Fig. 5's signatures per report seed (median of the fraction of masses with two maxima;
-    fraction of seeds with the step).  Both are calibration-loss terms: kind identity."""
+    fraction of seeds with the step).  Not calibration targets: predictions."""
     if hw_qrm is None or hw_qrm.empty:
         return []
-    groups = hw_qrm.groupby("seed", sort=True) if "seed" in hw_qrm else [(None, hw_qrm)]
-    osc = [oscillation_metrics(g) for _, g in groups]
+    osc = [oscillation_metrics(g) for _, g in _per_seed(hw_qrm)]
     two = np.array([o["fraction_two_maxima"] for o in osc])
     step = np.array([float(o["second_maximum_takes_over"]) for o in osc])
     n = len(osc)
     return [
         _row("hardware QR_M: fraction of masses with two velocity maxima", 1.0,
              float(np.median(two)), 1e-9, 1.0, "> 0 ('for some masses')",
-             "hw/qrm_points.parquet", "some masses", kind="identity", note=CALIBRATED_NOTE,
+             "hw/qrm_points.parquet", "some masses", note=PREDICTION_NOTE,
              n_seeds=n, fraction_within=float(np.mean(in_band(two, 1e-9, 1.0)))),
         _row("hardware QR_M: second maximum becomes the absolute one (step), fraction of seeds",
              1.0, float(np.mean(step)), 0.5, 1.0, "in at least half of the seeds",
-             "hw/qrm_points.parquet", "present", kind="identity", note=CALIBRATED_NOTE,
+             "hw/qrm_points.parquet", "present", note=PREDICTION_NOTE,
              n_seeds=n, fraction_within=float(np.mean(step))),
     ]
 
@@ -218,6 +273,15 @@ def qrf_check(qrf_points, F_release_N, muscle, load_bandwidth_Hz, t_eval_s, rtol
     return pd.DataFrame({"F_ext_N": qrf_points["F_ext_N"].to_numpy(dtype=float), "force_N": F,
                          "velocity_m_s": qrf_points["velocity_m_s"].to_numpy(dtype=float),
                          "v_hyperbola_m_s": v_hyp, "transient_m_s": tr, "solver_m_s": se})
+
+
+def seed_isometric_N(hw_qrf, hw_qrm, seeds) -> dict:
+    """The isometric force before release per report seed: median over the runs of both
+    sweeps (as ``isometric_rows``), for ``report_format.seed_table_markdown``."""
+    if "force_isometric_N" not in hw_qrf or "force_isometric_N" not in hw_qrm:
+        return {}
+    both = pd.concat([hw_qrf[["seed", "force_isometric_N"]], hw_qrm[["seed", "force_isometric_N"]]])
+    return {s: float(np.median(both.loc[both["seed"] == s, "force_isometric_N"])) for s in seeds}
 
 
 def seed_oscillations(hw_qrm, seeds) -> dict:

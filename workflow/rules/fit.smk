@@ -51,6 +51,7 @@ rule reproduction:
         convergence="results/{muscle}/sim/qrm_convergence.parquet",
         trajectories="results/{muscle}/sim/qrm_trajectories.parquet",
         hw_qrm="results/{muscle}/hw/qrm_points.parquet",
+        hw_qrf="results/{muscle}/hw/qrf_points.parquet",
         seed_fits="results/{muscle}/hw/seed_fits.parquet",
     output:
         table="results/{muscle}/reproduction.parquet",

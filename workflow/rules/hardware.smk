@@ -95,6 +95,32 @@ rule extract_hw_qrm:
 rule calibrate:
     input:
         expand("results/calibration/{muscle}/rig_calibrated.yaml", muscle=MUSCLES),
+        expand("results/calibration/{muscle}/ablation.parquet", muscle=MUSCLES),
+
+
+rule rig_ablation:
+    input:
+        parameters="results/{muscle}/parameters.parquet",
+    output:
+        table="results/calibration/{muscle}/ablation.parquet",
+    log:
+        "results/logs/{muscle}/rig_ablation.log",
+    benchmark:
+        "results/benchmarks/rules/rig_ablation/{muscle}.tsv"
+    conda:
+        ENV
+    threads: 2
+    params:
+        hw=config["hw"],
+        seeds=config["hw"]["seeds"],
+        masses_kg=hw_masses,
+        qrf=config["qrf"],
+        t_release_s=config["t_release_s"],
+        model=config["model"],
+        extract=config["extract"],
+        fit=config["fit"],
+    script:
+        "../scripts/rig_ablation.py"
 
 
 rule calibrate_rig:

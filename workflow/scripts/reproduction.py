@@ -4,7 +4,12 @@ hardware rows as medians over the report seeds; the per-seed table docs/calibrat
 from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact
 from qrmuscle.pipeline import muscle_from_row
 from qrmuscle.report_format import markdown, seed_table_markdown
-from qrmuscle.reproduction import qrf_check, reproduction_table, seed_oscillations
+from qrmuscle.reproduction import (
+    qrf_check,
+    reproduction_table,
+    seed_isometric_N,
+    seed_oscillations,
+)
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "reproduction", muscle="rat_gastrocnemius")
@@ -22,7 +27,8 @@ check = qrf_check(pts, at_release.loc[pts["F_ext_N"]].to_numpy(),
                   params.solver["rtol"], params.solver["atol"])
 log.info("QR_F check:\n%s", check.to_string())
 table = reproduction_table(par, check, inp["sim_qrm"], inp["convergence"], inp["seed_fits"],
-                           inp["hw_qrm"], inp["kappa_points"], F_s0, params.convergence_tolerance)
+                           inp["hw_qrm"], inp["kappa_points"], F_s0, params.convergence_tolerance,
+                           inp["hw_qrf"])
 log.info("\n%s", table.to_string())
 write_parquet(snakemake.output.table, table, prov(snakemake, "reproduction"))
 write_text_artefact(snakemake.output.markdown, markdown(table, snakemake.wildcards.muscle,
@@ -30,5 +36,6 @@ write_text_artefact(snakemake.output.markdown, markdown(table, snakemake.wildcar
                     prov(snakemake, "table_markdown"))
 seeds = sorted(inp["seed_fits"]["seed"].unique())
 write_text_artefact(snakemake.output.seeds,
-                    seed_table_markdown(inp["seed_fits"], seed_oscillations(inp["hw_qrm"], seeds)),
+                    seed_table_markdown(inp["seed_fits"], seed_oscillations(inp["hw_qrm"], seeds),
+                                        seed_isometric_N(inp["hw_qrf"], inp["hw_qrm"], seeds)),
                     prov(snakemake, "table_markdown"))
