@@ -82,36 +82,37 @@ hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2
     velocity_filter_Hz: {value: 100.0, unit: Hz, source: "controller's first-order low-pass on the differentiated encoder (assumed; above the ~30 Hz peak target frequencies)"}
     r_disk_m: {value: 0.006, unit: m, source: "paper Sect. 2.4: disc radius 6 mm"}
     current_bandwidth_Hz: {value: 1000.0, unit: Hz, source: "paper Sect. 2.4: current controller bandwidth ~1 kHz (DEC 70/10)"}
-    motor_inertia_kg_m2: {value: 1.893e-05, unit: kg m^2, source: "calibration; EC-max 40 rotor ~1e-5 plus disc, coupling, encoder"}
-    motor_coulomb_N: {value: 2.625, unit: N, source: "calibration; motor + bearing friction torque / r_disk"}
-    motor_viscous_N_s_m: {value: 0.0, unit: N s/m, source: "datasheet order: viscous torque ~1e-6 N m s, negligible at the rope"}
+    motor_inertia_kg_m2: {value: 1.893e-05, unit: kg m^2, source: "first-pass calibration; not determined by the paper (stage-3 sensitivity < 0.1 band per 10 % of its range, docs/calibration.md)"}
+    motor_coulomb_N: {value: 2.658, unit: N, source: "calibration; motor + bearing friction torque / r_disk"}
+    motor_viscous_N_s_m: {value: 0.0, unit: N s/m, source: "datasheet order: viscous torque ~1e-6 N m s, negligible at the rope; not determined by the paper (stage-3 sensitivity)"}
     motor_force_max_N: {value: 80.0, unit: N, source: "EC-max 40 peak torque ~0.5 N m / r_disk"}
-    se_damping_N_s_m: {value: 3.498, unit: N s/m, source: "calibration; serial damping of spring and attachments (paper Sect. 4.2)"}
-    carriage_mass_kg: {value: 0.1153, unit: kg, source: "calibration; load cell, encoder read head, clamps"}
-    carriage_coulomb_N: {value: 0.282, unit: N, source: "calibration; linear guide"}
-    wire_stiffness_N_m: {value: 18810.0, unit: N/m, source: "calibration; steel wire EA/L"}
-    wire_damping_N_s_m: {value: 8.02, unit: N s/m, source: "calibration; stranded wire, clamps"}
-    wheel_mass_kg: {value: 0.02427, unit: kg, source: "calibration; pulley J/r^2"}
-    wheel_friction_coefficient: {value: 0.01288, unit: "-", source: "calibration; wheel bearing + rope bending, friction per rope load"}
+    se_damping_N_s_m: {value: 2.939, unit: N s/m, source: "calibration; serial damping of spring and attachments (paper Sect. 4.2)"}
+    carriage_mass_kg: {value: 0.108, unit: kg, source: "calibration; load cell, encoder read head, clamps"}
+    carriage_coulomb_N: {value: 0.01443, unit: N, source: "calibration; linear guide"}
+    wire_stiffness_N_m: {value: 17360.0, unit: N/m, source: "calibration; steel wire EA/L"}
+    wire_damping_N_s_m: {value: 10.0, unit: N s/m, source: "calibration; stranded wire, clamps"}
+    wheel_mass_kg: {value: 0.0, unit: kg, source: "calibration; pulley J/r^2"}
+    wheel_friction_coefficient: {value: 0.02613, unit: "-", source: "calibration; wheel bearing + rope bending, friction per rope load"}
     motor2_mass_kg: {value: 0.24, unit: kg, source: "second motor (EC-max 40 class) J/r^2"}
-    motor2_viscous_N_s_m: {value: 0.007611, unit: N s/m, source: "calibration; back-EMF and viscous loss of the second motor"}
+    motor2_viscous_N_s_m: {value: 0.007611, unit: N s/m, source: "first-pass calibration; no target sees it (the fits use the measured F_CE), docs/calibration.md"}
     motor2_bandwidth_Hz: {value: 1000.0, unit: Hz, source: "as motor 1 (same controller class)"}
     magnet_delay_s: {value: 0.003, unit: s, source: "electromagnet flux decay after the release command (typical few ms)"}
-    magnet_jitter_s: {value: 0.0019, unit: s, source: "calibration; release jitter"}
+    magnet_jitter_s: {value: 0.001611, unit: s, source: "calibration; release jitter"}
     encoder_counts_per_rev: {value: 20000, unit: 1/rev, source: "paper Sect. 2.4: Scancon 2RMHF 5000 pulses/rev, x4 quadrature"}
     linear_encoder_resolution_m: {value: 5.0e-6, unit: m, source: "paper Sect. 2.4: Renishaw RGH24D 5 um"}
-    loadcell_noise_N: {value: 0.05567, unit: N, source: "calibration; MLP-25 + TMO-1 amplifier noise (rms)"}
+    loadcell_noise_N: {value: 0.0612, unit: N, source: "calibration; MLP-25 + TMO-1 amplifier noise (rms)"}
     loadcell_resolution_N: {value: 0.0034, unit: N, source: "Sensoray 626 16-bit ADC over +-10 V for the MLP-25's 111 N span"}
-    friction_variation: {value: 0.0657, unit: "-", source: "calibration; relative run-to-run scatter of friction"}
+    friction_variation: {value: 0.002961, unit: "-", source: "calibration; relative run-to-run scatter of friction"}
     substeps: {value: 4, unit: "-", source: "plant RK4 steps per controller period (tests check convergence)"}
     # second pass (issue 14, docs/calibration.md): mechanisms the paper's rig had; 0 = off
-    friction_compensation_fraction: {value: 0.9, unit: "-", source: "calibration; the controller's feed-forward of the motor's dry friction, fraction of motor_coulomb_N"}
+    friction_compensation_fraction: {value: 0.65, unit: "-", source: "calibration; the controller's sliding-friction feed-forward, fraction of motor_coulomb_N"}
+    friction_compensation_standstill_fraction: {value: 0.95, unit: "-", source: "calibration; the controller's breakaway compensation at standstill, fraction of motor_coulomb_N"}
     friction_compensation_velocity_m_s: {value: 0.002, unit: m/s, source: "compensation follows the encoder's velocity above ~1 count/ms (1.9 mm/s), the force error below"}
     friction_compensation_force_N: {value: 0.1, unit: N, source: "force error for full standstill compensation: ~2x the load cell noise"}
     motor_stribeck_N: {value: 0.0, unit: N, source: "calibration; static friction above the Coulomb level at the rope"}
     motor_stribeck_velocity_m_s: {value: 0.005, unit: m/s, source: "Stribeck velocity of lubricated ball bearings (order mm/s at the rope)"}
-    loadcell_bandwidth_Hz: {value: 1000.0, unit: Hz, source: "calibration; MLP-25 + TMO-1 amplifier, first-order lag (0 = ideal)"}
-    recording_velocity_filter_Hz: {value: 50.0, unit: Hz, source: "calibration; the recording chain's low-pass after differentiation (0 = none: extraction differentiates y2)"}
+    loadcell_bandwidth_Hz: {value: 1000.0, unit: Hz, source: "MLP-25 + TMO-1 amplifier, first-order lag (0 = ideal); not determined by the paper (stage-3 sensitivity), amplifier class value"}
+    recording_velocity_filter_Hz: {value: 49.53, unit: Hz, source: "calibration; the recording chain's low-pass after differentiation (0 = none: extraction differentiates y2)"}
     recording_velocity_filter_order: {value: 2, unit: "-", source: "Butterworth order of the recording chain (assumed: Simulink's common choice)"}
     damping_floor_fraction: {value: 0.05, unit: "-", source: "controller's floor of the commanded PDE damping, fraction of R_PDE D_PDE_max (keeps the emulated damper from vanishing)"}
     wire_rest_length_m: {value: 0.5, unit: m, source: "steel wire from carriage to wheel (only offsets y3)"}

@@ -70,12 +70,26 @@ def _isometric_N(muscle, geometry, r):
     return float(rec.true_force_N[0, np.searchsorted(rec.time_s, 0.0) - 1])
 
 
+def test_standstill_term_alone_sets_the_isometric_force(muscle, geometry):
+    """The standstill term alone (fractions 0, 0.5) gives F_AE - 0.5 F_c, as both terms at
+    0.5 do.  The sliding term alone (1, 0) carries the slowing motor on until its velocity
+    falls below the threshold, so it sticks above the uncompensated F_AE - F_c but short of
+    F_AE (measured 11.60 N)."""
+    r = _quiet_rig(friction_compensation_fraction=1.0)
+    f = _isometric_N(muscle, geometry, r)
+    assert F_AE - r.motor_coulomb_N + 0.2 < f < F_AE - 0.5
+    r = _quiet_rig(friction_compensation_standstill_fraction=0.5)
+    assert _isometric_N(muscle, geometry, r) == pytest.approx(F_AE - 0.5 * r.motor_coulomb_N,
+                                                              abs=0.02)
+
+
 @pytest.mark.parametrize("fraction", [0.0, 0.5])
 def test_friction_compensation_sets_the_isometric_force(muscle, geometry, fraction):
     """The motor sticks where the command less the SE force equals its dry friction F_c: with
     a feed-forward of fraction * F_c (at standstill along the force error) the isometric force
     is F_AE - (1 - fraction) F_c.  Measured: 10.760 N and 12.076 N (F_c = 2.625 N)."""
-    r = _quiet_rig(friction_compensation_fraction=fraction)
+    r = _quiet_rig(friction_compensation_fraction=fraction,
+                   friction_compensation_standstill_fraction=fraction)
     expected = F_AE - (1.0 - fraction) * r.motor_coulomb_N
     assert _isometric_N(muscle, geometry, r) == pytest.approx(expected, abs=0.02)
 
@@ -85,7 +99,8 @@ def test_full_compensation_leaves_only_the_standstill_band(muscle, geometry):
     e_0 = friction_compensation_force_N, so the motor sticks within about e_0 of F_AE (the
     quasi-static bound F_c e_0 / (F_c + e_0) = 0.096 N; measured 0.16 N short, still creeping
     up at release)."""
-    r = _quiet_rig(friction_compensation_fraction=1.0)
+    r = _quiet_rig(friction_compensation_fraction=1.0,
+                   friction_compensation_standstill_fraction=1.0)
     gap = F_AE - _isometric_N(muscle, geometry, r)
     assert 0.0 < gap < 2.5 * r.friction_compensation_force_N
 
@@ -189,7 +204,8 @@ def test_ideal_rig_with_compensated_friction_converges_to_the_model(muscle, geom
     v_model = model_vmax(sim)
     out = {}
     for frac in (0.0, 1.0):
-        r = rig.Rig(**base, friction_compensation_fraction=frac)
+        r = rig.Rig(**base, friction_compensation_fraction=frac,
+                    friction_compensation_standstill_fraction=frac)
         table, _ = rig.qrm_sweep(muscle, geometry, r, masses, 1, t_rel, 0.07, seed=1)
         pts = extract_recordings.recordings_qrm_points(at_1kHz(table), filt, 0.02)
         out[frac] = pts["v_max_m_s"].to_numpy() / v_model - 1.0

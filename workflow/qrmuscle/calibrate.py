@@ -53,8 +53,11 @@ BOUNDS = {
                             "datasheet ~0.03 N s/m, grease, seals and the rope on the disc"),
     # second pass (issue 14)
     "friction_compensation_fraction": (
-        0.0, 1.0, False, "the controller's friction feed-forward as a fraction of the motor's "
-        "nominal dry friction: none up to all of it (more would drive the motor by itself)"),
+        0.0, 1.0, False, "the controller's sliding-friction feed-forward as a fraction of the "
+        "motor's nominal dry friction: none up to all of it (more would drive the motor)"),
+    "friction_compensation_standstill_fraction": (
+        0.0, 1.0, False, "the controller's breakaway compensation at standstill, the same "
+        "fraction's range"),
     "motor_stribeck_N": (0.0, 1.5, False, "static friction above the Coulomb level at the "
                          "rope: breakaway torque of ball bearings and seals up to ~1.5x sliding"),
     "loadcell_bandwidth_Hz": (100.0, 5000.0, True, "MLP-25 (resonance ~kHz) with the TMO-1 "
@@ -66,9 +69,14 @@ BOUNDS = {
         "above which the 5 um / 1 ms encoder steps (5 mm/s) pass almost unfiltered"),
 }
 
-# the values the search moves (BOUNDS minus those it leaves at their configured value because
-# they act on no target: see docs/calibration.md, "what determines what")
-SEARCHED = tuple(BOUNDS)
+# the values the second-pass search moves: those that moved a target by >= 0.1 band
+# half-widths per 10 % of their range at the first search's result (stage 3's sensitivity,
+# docs/calibration/sensitivity_stage3.csv), and the standstill compensation added after it; the
+# others stay at stage 3's values (docs/calibration.md, "what determines what")
+SEARCHED = ("carriage_mass_kg", "carriage_coulomb_N", "wire_stiffness_N_m",
+            "wire_damping_N_s_m", "wheel_mass_kg", "friction_variation",
+            "friction_compensation_fraction", "friction_compensation_standstill_fraction",
+            "motor_stribeck_N", "recording_velocity_filter_Hz")
 
 
 def isometric_force_N(qrf_points, qrm_points) -> float:
@@ -307,7 +315,8 @@ def rank(row):
 
 # the second-pass mechanisms and the value that switches each one off (rig.Rig's default)
 MECHANISMS_OFF = {
-    "friction compensation": {"friction_compensation_fraction": 0.0},
+    "friction compensation": {"friction_compensation_fraction": 0.0,
+                              "friction_compensation_standstill_fraction": 0.0},
     "Stribeck friction": {"motor_stribeck_N": 0.0},
     "load cell lag": {"loadcell_bandwidth_Hz": 0.0},
     "recording chain velocity": {"recording_velocity_filter_Hz": 0.0},

@@ -76,6 +76,7 @@ class Rig:
     # second-pass mechanisms (issue 14, docs/calibration.md); every default is "off": the rig
     # then makes the bits it made before they existed (tests/test_rig_mechanisms.py)
     friction_compensation_fraction: float = 0.0
+    friction_compensation_standstill_fraction: float = 0.0
     friction_compensation_velocity_m_s: float = 0.002
     friction_compensation_force_N: float = 0.1
     motor_stribeck_N: float = 0.0
@@ -144,7 +145,7 @@ RIG_SCALING = {
 # current_bandwidth_Hz, motor2_bandwidth_Hz, loadcell_bandwidth_Hz, the recording chain's
 # filter, substeps), the magnet's timing, r_disk_m, wire_rest_length_m (it only offsets y3) and
 # the dimensionless wheel_friction_coefficient, friction_variation,
-# friction_compensation_fraction and damping_floor_fraction.
+# the friction compensation's fractions and damping_floor_fraction.
 
 
 def paper_D_PDE_max_N_s_m() -> float:
@@ -301,16 +302,23 @@ def _coulomb_impulse(v, coulomb_N, mass_kg, h, stribeck_N=0.0, stribeck_velocity
 
 def friction_compensation_N(rig: "Rig", v_f_m_s, force_error_N):
     """The controller's feed-forward of the motor's expected dry friction (N at the rope,
-    added to the command): F_hat = friction_compensation_fraction * motor_coulomb_N (the
-    nominal value: the controller cannot know a run's scatter) against the motion the encoder
-    shows, -F_hat sign(v_f) where |v_f| > friction_compensation_velocity_m_s; at standstill
-    (below it) towards the motion the force error asks for, F_hat clip(e / e_0, -1, 1) with
-    e = target - measured force and e_0 = friction_compensation_force_N.  What it leaves is
-    the residual friction: the run's friction less F_hat."""
-    F_hat = rig.friction_compensation_fraction * rig.motor_coulomb_N
+    added to the command), from the nominal friction F_c = motor_coulomb_N (the controller
+    cannot know a run's scatter):
+
+    * while the encoder shows motion (|v_f| > friction_compensation_velocity_m_s), the sliding
+      term against it: -friction_compensation_fraction * F_c * sign(v_f);
+    * at standstill, the breakaway term along the motion the force error asks for:
+      friction_compensation_standstill_fraction * F_c * clip(e / e_0, -1, 1), e = target -
+      measured force, e_0 = friction_compensation_force_N.
+
+    The two fractions are separate values because a controller's static and sliding friction
+    estimates come from different tests (breakaway, constant speed).  What the terms leave is
+    the residual friction: the run's friction less the term."""
+    F_slide = rig.friction_compensation_fraction * rig.motor_coulomb_N
+    F_rest = rig.friction_compensation_standstill_fraction * rig.motor_coulomb_N
     moving = np.abs(v_f_m_s) > rig.friction_compensation_velocity_m_s
     at_rest = np.clip(force_error_N / rig.friction_compensation_force_N, -1.0, 1.0)
-    return F_hat * np.where(moving, -np.sign(v_f_m_s), at_rest)
+    return np.where(moving, -F_slide * np.sign(v_f_m_s), F_rest * at_rest)
 
 
 # --- per-run values, sensors, controller --------------------------------------------------------
@@ -414,7 +422,8 @@ class _Controller:
         self.y1m_prev = y1m
         self.v_f = self.v_f + self.alpha * (v_raw - self.v_f)
         comp = None
-        if self.rig.friction_compensation_fraction != 0:
+        if (self.rig.friction_compensation_fraction != 0
+                or self.rig.friction_compensation_standstill_fraction != 0):
             v_f = self.v_f
 
             def comp(target_N):

@@ -146,13 +146,14 @@ rule calibrate_rig:
         model=config["model"],
         extract=config["extract"],
         fit=config["fit"],
-        # the second-pass calibration (docs/calibration.md): Levenberg-Marquardt from the
-        # config's values with the full repeats, within a 22-minute budget, then the
-        # sensitivity of every target to every value (+-10 % of its bound range)
+        # the second-pass calibration (docs/calibration.md, stage 4): Levenberg-Marquardt
+        # over calibrate.SEARCHED from the config's values with the full repeats, within a
+        # 20-minute budget, then the sensitivity of every target to every value (+-10 % of
+        # its bound range)
         search={
-            "n_iterations": 12,
-            "max_minutes": 22.0,
-            "jacobian_step": 0.05,
+            "n_iterations": 20,
+            "max_minutes": 20.0,
+            "jacobian_step": 0.08,
             "profile_step": 0.1,
             "qrf_repeats": 10,
             "qrm_repeats": 3,

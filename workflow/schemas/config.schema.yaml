@@ -164,6 +164,7 @@ properties:
           friction_variation: {$ref: "#/$defs/nonnegative"}
           substeps: {$ref: "#/$defs/positive_integer"}
           friction_compensation_fraction: {$ref: "#/$defs/fraction01"}
+          friction_compensation_standstill_fraction: {$ref: "#/$defs/fraction01"}
           friction_compensation_velocity_m_s: {$ref: "#/$defs/positive"}
           friction_compensation_force_N: {$ref: "#/$defs/positive"}
           motor_stribeck_N: {$ref: "#/$defs/nonnegative"}

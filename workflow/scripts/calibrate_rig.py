@@ -37,8 +37,11 @@ history, best, best_row = calibrate.search(
     workers=snakemake.threads, log=log.info, step=params.search["jacobian_step"],
     max_minutes=params.search["max_minutes"],
 )
-sens, sens_history = calibrate.sensitivity(base, ctx, names, best, workers=snakemake.threads,
-                                           log=log.info, step=params.search["profile_step"])
+# the sensitivity of every target to every bounded value (searched or not) at the result
+all_names = list(calibrate.BOUNDS)
+sens, sens_history = calibrate.sensitivity(
+    {**base, **best}, ctx, all_names, {n: {**base, **best}[n] for n in all_names},
+    workers=snakemake.threads, log=log.info, step=params.search["profile_step"])
 hist = pd.DataFrame(history + sens_history)
 hist["error"] = hist["error"].astype(str)
 meta = prov(snakemake, "calibration", seed=list(params.seeds))
