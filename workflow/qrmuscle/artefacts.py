@@ -39,6 +39,7 @@ SCHEMA_VERSIONS = {
     "hw_qrm_points": 4,  # 2: peak_kind (minimum | overdamped); 3: seed; 4: saturation, negative_tension
     "hw_kappa_points": 4,  # 2: hyperbola_residual column; 3: seed column; 4: negative_tension
     "calibration": 1,
+    "rig_ablation": 1,
     "fits": 1,
     "seed_fits": 1,
     "reproduction": 3,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note

@@ -330,7 +330,7 @@ def ablation(base, ctx, workers=2, log=print):
     from concurrent.futures import ProcessPoolExecutor
 
     variants = [("as configured", {})] + [(f"without {k}", v) for k, v in MECHANISMS_OFF.items()]
-    variants.append(("all four off", {k: x for v in MECHANISMS_OFF.values()
+    variants.append(("all four off (the rest as configured)", {k: x for v in MECHANISMS_OFF.values()
                                       for k, x in v.items()}))
     with ProcessPoolExecutor(max_workers=workers) as pool:
         res = list(pool.map(_evaluate_point, [(base, v, ctx) for _, v in variants]))
