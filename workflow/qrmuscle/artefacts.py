@@ -33,21 +33,21 @@ SCHEMA_VERSIONS = {
     "sim_qrm_points": 2,  # 2: peak_kind column (minimum | overdamped)
     "sim_qrm_convergence": 1,
     "sim_kappa_points": 1,
-    "hw_qrf_recordings": 3,  # 2: seed column (one block per report seed); 3: motor_saturated, damping_at_floor
-    "hw_qrm_recordings": 3,  # 2: seed column; 3: motor_saturated, damping_at_floor
-    "hw_qrf_points": 3,  # 2: seed column; 3: saturation counts, negative_tension
-    "hw_qrm_points": 4,  # 2: peak_kind (minimum | overdamped); 3: seed; 4: saturation, negative_tension
+    "hw_qrf_recordings": 4,  # 2: seed column (one block per report seed); 3: motor_saturated, damping_at_floor; 4: v1_m_s, v2_m_s (recording chain, when on)
+    "hw_qrm_recordings": 4,  # 2: seed column; 3: motor_saturated, damping_at_floor; 4: v1_m_s, v2_m_s
+    "hw_qrf_points": 4,  # 2: seed column; 3: saturation counts, negative_tension; 4: force_isometric_N
+    "hw_qrm_points": 5,  # 2: peak_kind (minimum | overdamped); 3: seed; 4: saturation, negative_tension; 5: force_isometric_N
     "hw_kappa_points": 4,  # 2: hyperbola_residual column; 3: seed column; 4: negative_tension
     "calibration": 1,
     "rig_ablation": 1,
     "fits": 1,
     "seed_fits": 1,
-    "reproduction": 3,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note
+    "reproduction": 4,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note; 4: calibration_target
     "figure": 1,
     "manifest": 1,
     "table_markdown": 1,
     "table_html": 1,
-    "external_points": 1,
+    "external_points": 2,  # 2: force_isometric_N
     "external_fits": 1,
     "external_kappa_points": 1,
     "external_kappa_trajectories": 1,

@@ -94,12 +94,17 @@ def _mass_colours(masses):
     return norm
 
 
-def trajectories_figure(par, traj, points, title, convergence_marker="o"):
-    """F-v time courses coloured by mass, x at v_max, O at the convergence point."""
+def trajectories_figure(par, traj, points, title, convergence_marker="o", qrf_fit=None):
+    """F-v time courses coloured by mass, x at v_max, O at the convergence point; with
+    ``qrf_fit`` (the hardware QR_F fit) also that relation, which Fig. 5's convergence points
+    are said to lie close on."""
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
     norm = _mass_colours(points["mass_kg"])
     vmax = float(-points["v_max_m_s"].min()) * 1.1
     _hyperbola(ax, par, 0.0, vmax=vmax, color=RED, lw=2, label=r"QR$_F$ / theory, $\kappa_v = 0$")
+    if qrf_fit is not None:
+        _hyperbola(ax, {**par, **qrf_fit}, 0.0, vmax=vmax, lw=1.5,
+                   **fit_style(qrf_fit, GREEN, "hardware QR$_F$ fit"))
     for mass, g in traj.groupby("mass_kg", sort=True):
         g = g[g["time_s"] >= 0]
         ax.plot(-g["velocity_m_s"], g["force_N"], color=MASS_CMAP(norm(mass)), lw=0.8)
@@ -117,9 +122,11 @@ def trajectories_figure(par, traj, points, title, convergence_marker="o"):
     return fig
 
 
-def fig5_hw_trajectories(par, signals, points):
-    """Fig. 5: emulated-hardware QR_M F-v trajectories (filtered encoder velocity, load cell)."""
-    return trajectories_figure(par, signals, points, "Fig. 5  Emulated hardware QR$_M$ time courses")
+def fig5_hw_trajectories(par, signals, points, qrf_fit=None):
+    """Fig. 5: emulated-hardware QR_M F-v trajectories (the recorded velocity, load cell),
+    with the hardware QR_F fit the convergence points are compared with."""
+    return trajectories_figure(par, signals, points,
+                               "Fig. 5  Emulated hardware QR$_M$ time courses", qrf_fit=qrf_fit)
 
 
 def fig6_sim_trajectories(par, traj, points):
@@ -250,7 +257,7 @@ def _draw_fig5(inputs, params):
     rec = rec[(rec[list(first)] == pd.Series(first)).all(axis=1)]
     pts = pts[(pts[list(first)] == pd.Series(first)).all(axis=1)]
     sig = recordings_signals(rec, params["extract"])
-    return fig5_hw_trajectories(_parameters(inputs), sig, pts)
+    return fig5_hw_trajectories(_parameters(inputs), sig, pts, _hw_fit(inputs, "hw_qrf"))
 
 
 def _draw_fig6(inputs, params):

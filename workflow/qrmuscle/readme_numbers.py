@@ -76,9 +76,40 @@ def structure_numbers(external_dir) -> dict[str, str]:
     }
 
 
+def calibration_blocks(calibration_dir) -> dict[str, str]:
+    """docs/calibration.md's second-pass tables, rendered from the search logs it ships in
+    docs/calibration/ (stage 3: all bounded values; stage 4: the values that move a target,
+    with the standstill compensation; the ablation of the final rig on the report seeds)."""
+    import pandas as pd
+
+    from .calibrate import TARGETS, rank
+    from .report_format import ablation_markdown, sensitivity_markdown
+
+    d = Path(calibration_dir)
+    out = {}
+    rows = []
+    for stage in (3, 4):
+        h = pd.read_csv(d / f"search_stage{stage}.csv")
+        search = h[h["stage"] != "sensitivity"]
+        best = min(search.to_dict("records"), key=rank)
+        n_in = -rank(best)[0]
+        start = search.iloc[0]
+        rows.append(f"| {stage} | {len(search)} | {start['loss']:.2f} | {best['loss']:.2f} | "
+                    f"{n_in} of {len(TARGETS)} | {len(h) - len(search)} |")
+        out[f"sensitivity-stage{stage}"] = sensitivity_markdown(
+            pd.read_csv(d / f"sensitivity_stage{stage}.csv"), TARGETS)
+    out["search-second-pass"] = (
+        "| stage | evaluations | start loss | best loss | bands met at the best | "
+        "sensitivity evaluations |\n| --- | --- | --- | --- | --- | --- |\n" + "\n".join(rows) + "\n")
+    out["ablation"] = ablation_markdown(pd.read_csv(d / "ablation.csv"), TARGETS)
+    return out
+
+
 if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
     for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
                                "results/rat_gastrocnemius").items():
         print(f"{k}: {v}")
     for k, v in structure_numbers("results/external").items():
         print(f"{k}: {v}")
+    for k, v in calibration_blocks("docs/calibration").items():
+        print(f"<!-- {k} -->\n{v}")

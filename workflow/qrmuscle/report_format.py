@@ -165,8 +165,9 @@ def ablation_markdown(abl, targets) -> str:
             ["bands met", "two maxima", "step", "convergence dev."])
     out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
     for r in abl.to_dict("records"):
-        if r.get("error"):
-            out.append(f"| {r['variant']} | failed: {r['error']} |")
+        err = r.get("error")
+        if isinstance(err, str) and err:  # (a CSV reads an empty error as NaN)
+            out.append(f"| {r['variant']} | failed: {err} |")
             continue
         cells = [r["variant"]] + [number_text(float(r[n])) for n in names]
         cells += [f"{int(r['bands_met'])} of {len(names)}",

@@ -55,6 +55,7 @@ rule fig5_hw_trajectories:
         parameters="results/{muscle}/parameters.parquet",
         recordings="results/{muscle}/hw/qrm_recordings.parquet",
         hw_qrm="results/{muscle}/hw/qrm_points.parquet",
+        fits="results/{muscle}/fits.parquet",
     output:
         png=report(
             "results/{muscle}/figures/fig5_hw_trajectories.png",
