@@ -10,14 +10,21 @@ from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, _mass_colours,
 
 def _data_velocity(run):
     """Display only: the data's velocity (recordings: Savitzky-Golay derivative of y2)."""
-    from scipy.signal import savgol_filter
+    from .structure import savgol_weights
 
     if "velocity_m_s" in run.channels:
         return run.channels["velocity_m_s"][0]
     dt = float(np.median(np.diff(run.t)))
     x = run.channels["dy2_m"][0]
     w = min(11, x.size - (1 - x.size % 2))
-    return savgol_filter(x, w, 3, deriv=1, delta=dt)
+    h = w // 2
+    v = np.empty_like(x)  # cubic least squares over w samples; the edges from the end windows
+    v[h:x.size - h] = np.convolve(x, savgol_weights(w, 3, 1)[::-1], mode="valid") / dt
+    tt = (np.arange(w) - h) * dt
+    for sl, at in ((slice(0, w), slice(0, h)), (slice(x.size - w, x.size), slice(-h, None))):
+        c = np.polynomial.polynomial.polyfit(tt, x[sl], 3)
+        v[at] = np.polynomial.polynomial.polyval(tt[at], np.polynomial.polynomial.polyder(c))
+    return v
 
 
 def _fmt(x, unit=""):
@@ -101,17 +108,18 @@ def _panel_force_or_residuals(ax, out, curves, points, norm):
         ax.set_xlabel("time after release (s)")
         ax.set_ylabel(YLABEL)
         ax.set_title("(b) force over time")
-    else:
-        data = problem.data_vector()
-        pred, sig = problem.predict(theta)
-        Fx = (np.concatenate([r.channels["force_N"][0][b] for r, b in
+    else:  # the fit's own weighted residuals at the estimate (no new integration)
+        r = out["result"]["r"]
+        Fx = (np.concatenate([r_.channels["force_N"][0][b] for r_, b in
                               zip(problem.runs, problem._branch)])
               if problem.mode == "plane" else points["force_N"].to_numpy())
-        ax.plot(Fx, (data - pred[0]) / sig[0], ".", ms=2, color="k")
+        ax.plot(Fx, -r if problem.mode == "qrf" else r, ".", ms=2, color="k")
         ax.axhline(0, color=GREY, lw=0.8)
         ax.set_xlabel(YLABEL)
-        ax.set_ylabel("weighted residual (data - model) / sigma")
-        ax.set_title("(b) residuals in v(F)" if problem.mode == "plane" else "(b) residuals")
+        ax.set_ylabel("signed distance to the model's F-v curve / noise" if problem.mode ==
+                      "plane" else "weighted residual (data - model) / sigma")
+        ax.set_title("(b) residuals: distance to the model's F-v trajectory"
+                     if problem.mode == "plane" else "(b) residuals")
 
 
 def _panel_hill(ax, name, t, theta, points, fits, F_max_N, qrm):

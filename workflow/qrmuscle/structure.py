@@ -52,9 +52,15 @@ Z95 = 1.959963984540054  # two-sided 95 % normal quantile; profile threshold Z95
 MIN_SAMPLES = 20  # per run after release: the noise estimate needs 11, the fit more
 SG_WINDOW, SG_ORDER = 11, 4
 REL_STEP = 1e-3  # forward-difference step in ln(theta)
-SOLVER_TOL = 1e-8  # rtol = atol: integration error (< 1e-7 m, N) far below sensor noise
+SOLVER_TOL = 1e-7  # rtol = atol: within 0.02 SE and 0.01 CI half-width of 1e-10 (tests)
 L_SE0_M = 0.05  # SE rest length: only an origin, cancels in every observable
 CI_MAX_SE = 20.0  # an interval edge beyond 20 Wald standard errors counts as unbounded
+PROFILE_CHI_TOL = 0.01  # profile refits: converged when chi^2 / redchi can fall < 0.01
+LINEAR_TOL = 0.05  # profile sides nearly linear within 5 %: one secant round
+FIT_MAX_ITER = 25  # batched calls of the main fit
+FIT_CHI_TOL = 0.01  # main fit converged: predicted chi^2 decrease < 0.01 reduced chi^2
+START_TOL = 1e-6  # start grid and sensitivities: ranking and zero tests only (0.03 sigma)
+PLANE_FINE_SAMPLES = 4001  # time-less data: model samples over 5 spring-mass periods
 
 
 class StructureError(ValueError):
@@ -62,6 +68,17 @@ class StructureError(ValueError):
 
 
 # --- noise -------------------------------------------------------------------------------
+
+
+def savgol_weights(window: int, order: int, deriv: int = 0) -> np.ndarray:
+    """Savitzky-Golay weights (sample units) of the ``deriv``-th derivative at the centre of
+    ``window`` samples: row ``deriv`` of the pseudo-inverse of the window's Vandermonde matrix
+    (the least-squares polynomial's coefficient), times deriv!.  Equal to
+    ``scipy.signal.savgol_coeffs(window, order, deriv, use="dot")`` without importing
+    scipy.signal (0.1-0.3 s per job)."""
+    x = np.arange(window, dtype=float) - window // 2
+    V = np.vander(x, order + 1, increasing=True)
+    return np.linalg.pinv(V)[deriv] * float(np.prod(np.arange(1, deriv + 1)))
 
 
 def noise_sd(x) -> float:
@@ -74,10 +91,8 @@ def noise_sd(x) -> float:
     quantised with step q (every change a multiple of its smallest change), and 1e-5 of the
     channel's range.
     """
-    from scipy.signal import savgol_coeffs
-
     x = np.asarray(x, dtype=float)
-    c = savgol_coeffs(SG_WINDOW, SG_ORDER)
+    c = savgol_weights(SG_WINDOW, SG_ORDER)
     h = SG_WINDOW // 2
     s = np.convolve(x, c[::-1], mode="valid")
     e = x[h:-h] - s
@@ -214,18 +229,21 @@ def qrm_after_release(thetas, masses_kg, t_eval, tol=SOLVER_TOL):
 
 
 class Problem:
-    """Weighted residuals (model - data) / sigma of one dataset for batches of theta."""
+    """Weighted residuals of one dataset for batches of theta: (model - data) / sigma in the
+    time and QR_F modes, the signed noise-scaled distance of each (v, F) point to the
+    model's F-v trajectory in the time-less ``plane`` mode (errors in both variables)."""
 
     def __init__(self, runs, mode, t_plane_s=None):
         self.runs, self.mode = runs, mode  # mode: "time", "plane" or "qrf"
         self.loads = np.array([r.load for r in runs])
         self.n_evaluations = 0
+        self._last = None  # (theta of set 0, plane foot-point offsets) of the last call
         if mode == "time":
             self.t_eval = np.unique(np.concatenate([r.t for r in runs]))
             self._idx = [np.searchsorted(self.t_eval, r.t) for r in runs]
         elif mode == "plane":
             t_fine_s, t_end_s = t_plane_s
-            self.t_eval = np.union1d(np.linspace(0.0, t_fine_s, 4001),
+            self.t_eval = np.union1d(np.linspace(0.0, t_fine_s, PLANE_FINE_SAMPLES),
                                      np.linspace(0.0, t_end_s, 1001))
             self._branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
@@ -234,7 +252,8 @@ class Problem:
             for name, (x, sd) in r.channels.items():
                 if mode in ("plane", "qrf") and name == "force_N":
                     continue
-                x = x[self._branch[i]] if mode == "plane" else x
+                if mode == "plane":  # one residual per point: its scaled distance
+                    x, sd = np.zeros(self._branch[i].size), 1.0
                 data.append(x)
                 parts.append(np.full(x.size, sd))
                 if name == "dy2_m":
@@ -247,70 +266,118 @@ class Problem:
         self.n_nuisance = len(self._offsets)  # one y2(0) offset per recorded run
 
     def data_vector(self):
-        """The observed values the residuals compare with (built once, in ``__init__``)."""
+        """The observed values the residuals compare with (built once, in ``__init__``;
+        zeros in the plane mode, whose residuals are distances)."""
         return self._data
 
-    def predict(self, thetas):
-        """Model observables (S, n_obs) and effective sigma (S, n_obs) for S sets."""
+    def total_sum_of_squares(self):
+        """Weighted spread of the data about their mean (the R^2 denominator); in the plane
+        mode the noise-scaled spread of the (v, F) points in both coordinates."""
+        if self.mode != "plane":
+            w = 1.0 / self.sigma**2
+            d = self._data
+            return float(np.sum(w * (d - np.average(d, weights=w)) ** 2))
+        tot = 0.0
+        for r, b in zip(self.runs, self._branch):
+            for x, sd in (r.channels["velocity_m_s"], r.channels["force_N"]):
+                tot += float(np.sum(((x[b] - x[b].mean()) / sd) ** 2))
+        return tot
+
+    def predict(self, thetas, tol=None):
+        """Model observables (S, n_obs) for S sets (time and QR_F modes)."""
         th = np.atleast_2d(np.asarray(thetas, dtype=float))
-        S = th.shape[0]
         self.n_evaluations += 1
-        sig = np.broadcast_to(self.sigma, (S, self.n_obs)).copy()
         if self.mode == "qrf":
             F = np.concatenate([r.channels["force_N"][0] for r in self.runs])
             p = {"q_AE": 1.0, "F_max_N": th[:, 3:4], "D_PDE_max_N_s_m": th[:, 0:1],
                  "R_PDE": th[:, 1:2]}
-            return model.y1_rate_m_s(F[None, :], p), sig  # Eq. 13 with F_SE = F_ext (Eq. 14)
-        Y = qrm_after_release(th, self.loads, self.t_eval)
-        self._lane_p = _lane_params(th, self.loads)
+            return model.y1_rate_m_s(F[None, :], p)  # Eq. 13 with F_SE = F_ext (Eq. 14)
+        Y = qrm_after_release(th, self.loads, self.t_eval, tol or SOLVER_TOL)
         k = th[:, 2][:, None]
         out = []
-        col = 0
         for i, r in enumerate(self.runs):
             y = Y[:, i]
-            F = model.se_force_exact_N(y)
-            if self.mode == "time":
-                j = self._idx[i]
-                for name in r.channels:
-                    if name == "dy2_m":  # y2 = y1 + l_SE0 + u / k_SE (model.lengths_m)
-                        out.append(y[:, j, 0] - y[:, :1, 0] + (y[:, j, 1] - y[:, :1, 1]) / k)
-                    elif name == "force_N":
-                        out.append(F[:, j])
-                    else:
-                        out.append(y[:, j, 2])
-                continue
-            b = self._branch[i]
-            Fd = r.channels["force_N"][0][b]
-            sF, sv = r.channels["force_N"][1], r.channels["velocity_m_s"][1]
-            vm = np.empty((S, b.size))
-            for s in range(S):
-                Fm, v = F[s], y[s, :, 2]
-                stop = _model_branch_end(Fm)
-                # dv/dF = (dv/dt) / (dF/dt) along the branch (Eqs. 13, 15)
-                a = model.rhs_qrm(0.0, y[s, :stop], {k_: np.full(stop, val[s * len(self.runs)
-                                                                         + i])
-                                                     for k_, val in self._lane_p.items()})
-                dFdt = th[s, 2] * (y[s, :stop, 2] - a[:, 0])
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    slope = np.where(dFdt != 0, a[:, 2] / dFdt, np.inf)
-                Fb, first = np.unique(Fm[:stop], return_index=True)  # increasing force
-                vm[s] = np.interp(Fd, Fb, v[:stop][first])
-                sl = np.interp(Fd, Fb, np.minimum(np.abs(slope[first]), 1e12))
-                sig[s, col:col + b.size] = np.sqrt(sv**2 + (sl * sF) ** 2)
-            out.append(vm)
-            col += b.size
-        return np.concatenate(out, axis=1), sig
+            j = self._idx[i]
+            for name in r.channels:
+                if name == "dy2_m":  # y2 = y1 + l_SE0 + u / k_SE (model.lengths_m)
+                    out.append(y[:, j, 0] - y[:, :1, 0] + (y[:, j, 1] - y[:, :1, 1]) / k)
+                elif name == "force_N":
+                    out.append(model.se_force_exact_N(y[:, j]))
+                else:
+                    out.append(y[:, j, 2])
+        return np.concatenate(out, axis=1)
 
-    def residuals(self, thetas):
-        """(model - data) / sigma, (S, n_obs).  Recordings: y2 at the release is known only
-        to the encoder's step (the held CE reads one constant value), so each run's
-        displacement carries a free offset, profiled out analytically (least squares: the
-        mean residual of the run's displacement samples, which share one sigma)."""
-        pred, sig = self.predict(thetas)
-        r = (pred - self.data_vector()) / sig
+    def _plane_residuals(self, thetas, tol=None):
+        """Signed distances (S, n_obs) of the data's (v, F) points to the model's F-v
+        trajectory in noise units, d = |((v - v*)/sigma_v, (F - F*)/sigma_F)| at the nearest
+        point (v*, F*) of the trajectory (orthogonal distance regression: the maximum
+        likelihood of a point with Gaussian errors in both coordinates whose true position on
+        the curve is unknown), and the offsets (data - nearest point) in data units."""
+        th = np.atleast_2d(np.asarray(thetas, dtype=float))
+        self.n_evaluations += 1
+        Y = qrm_after_release(th, self.loads, self.t_eval, tol or SOLVER_TOL)
+        out, offs = [], []
+        for i, r in enumerate(self.runs):
+            b = self._branch[i]
+            (vd, sv), (Fd, sF) = r.channels["velocity_m_s"], r.channels["force_N"]
+            P = np.column_stack([vd[b] / sv, Fd[b] / sF])
+            d = np.empty((th.shape[0], b.size))
+            o = np.empty((th.shape[0], b.size, 2))
+            for s in range(th.shape[0]):
+                F = model.se_force_exact_N(Y[s, i])
+                stop = _model_curve_end(F, 5.0 * sF)
+                C = np.column_stack([Y[s, i, :stop, 2] / sv, F[:stop] / sF])
+                d[s], foot = _polyline_distance(P, C)
+                o[s] = (P - foot) * np.array([sv, sF])
+            out.append(d)
+            offs.append(o)
+        self._last = (th[0].copy(), np.concatenate([x[0] for x in offs]))
+        return np.concatenate(out, axis=1)
+
+    def plane_offsets(self, theta):
+        """(data - nearest model point) in data units (v m/s, F N) per plane point."""
+        if self._last is None or not np.array_equal(self._last[0], theta):
+            self._plane_residuals(theta)
+        return self._last[1]
+
+    def residuals(self, thetas, tol=None):
+        """(model - data) / sigma, (S, n_obs); plane mode: signed scaled distances.
+        ``tol``: the integrator's rtol = atol (default SOLVER_TOL).  Recordings: y2 at the
+        release is known only to the encoder's step (the held CE reads one constant value),
+        so each run's displacement carries a free offset, profiled out analytically (least
+        squares: the mean residual of the run's displacement samples, which share one
+        sigma)."""
+        if self.mode == "plane":
+            return self._plane_residuals(thetas, tol)
+        r = (self.predict(thetas, tol) - self.data_vector()) / self.sigma
         for sl in self._offsets:
             r[:, sl] -= r[:, sl].mean(axis=1, keepdims=True)
         return r
+
+
+def _polyline_distance(P, C):
+    """Distance of each point P (n, 2) to the polyline C (m, 2) (both in noise units) and
+    the nearest point, signed by the side of the curve (left of its direction: +).  A coarse
+    search over every c-th vertex finds the neighbourhood, the exact segment projection
+    within +-2c vertices of it the distance."""
+    m = C.shape[0]
+    if m == 1:
+        diff = P - C[0]
+        return np.hypot(diff[:, 0], diff[:, 1]), np.broadcast_to(C[0], P.shape)
+    c = max(1, -(-m // 64))
+    coarse = C[::c]
+    jc = np.argmin(((P[:, None, :] - coarse[None]) ** 2).sum(axis=2), axis=1) * c
+    j = np.clip(jc[:, None] + np.arange(-2 * c, 2 * c + 1)[None], 0, m - 2)  # segments
+    a, e = C[j], C[j + 1] - C[j]  # (n, w, 2)
+    L2 = np.maximum((e**2).sum(axis=2), np.finfo(float).tiny)
+    u = np.clip(((P[:, None] - a) * e).sum(axis=2) / L2, 0.0, 1.0)
+    foot = a + u[..., None] * e
+    d2 = ((P[:, None] - foot) ** 2).sum(axis=2)
+    k = np.argmin(d2, axis=1)
+    rows = np.arange(P.shape[0])
+    f, seg = foot[rows, k], e[rows, k]
+    side = seg[:, 0] * (P[:, 1] - f[:, 1]) - seg[:, 1] * (P[:, 0] - f[:, 0])
+    return np.sqrt(d2[rows, k]) * np.where(side < 0, -1.0, 1.0), f
 
 
 def _falling_branch(F, sd):
@@ -324,10 +391,15 @@ def _falling_branch(F, sd):
     return np.arange(stop)
 
 
-def _model_branch_end(F):
-    """Samples of the model's trajectory up to its first force minimum (or all)."""
+def _model_curve_end(F, margin_N):
+    """Samples of the model's trajectory the plane residuals compare with: up to where the
+    force, past its first minimum, has risen ``margin_N`` above it (the data's branch ends
+    at a noisy minimum, so the curve continues a little past the model's), or all."""
     up = np.nonzero(np.diff(F) > 0)[0]
-    return int(up[0]) + 1 if up.size else F.size
+    if not up.size:
+        return F.size
+    rise = np.nonzero(F[up[0]:] > F[up[0]] + margin_N)[0]
+    return int(up[0] + rise[0]) + 1 if rise.size else F.size
 
 
 # --- fitting ------------------------------------------------------------------------------
@@ -372,7 +444,7 @@ def start_and_sensitivities(problem, theta0, bounds):
                 th[1] = min(th[1], 0.95)
                 sets.append(np.clip(th, lo, hi))
     sets = np.array(sets)
-    r = problem.residuals(sets)
+    r = problem.residuals(sets, tol=START_TOL)
     J = (r[1:5] - r[0]).T / REL_STEP
     norms = np.linalg.norm(J, axis=0)
     seen = norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
@@ -387,44 +459,59 @@ def _jac_log(problem, theta, idx):
     return r[0], (r[1:] - r[0]).T / REL_STEP
 
 
-def fit(problem, theta0, vary, bounds, max_nfev=25):
-    """lmfit least_squares of the varied parameters with the batched Jacobian."""
-    import lmfit
+def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
+    """Least squares of the varied parameters in ln theta: Levenberg-Marquardt whose trial
+    steps are lanes of one batched call (with their forward-difference Jacobians): the LM
+    step at damping lambda and 10 lambda and the former lengthened x3 and x9 (a line search:
+    for a model that misfits the data, Gauss-Newton steps are much too short and plain LM
+    creeps; lmfit's trust region needed more than 25 sequential evaluations for the rig
+    example).  The best trial that lowers chi^2 is taken.  Converged (``success``) when the
+    Gauss-Newton model predicts a decrease of chi^2 below FIT_CHI_TOL of the reduced chi^2
+    (below 0.3 % of the profile threshold 3.84); no more than ``max_iter`` calls."""
+    idx = [j for j in range(4) if vary[j]]
+    lo = np.log([bounds[n][0] for n in PARAMETERS])[idx] + 1e-9
+    hi = np.log([bounds[n][1] for n in PARAMETERS])[idx] - 1e-9
+    nf = len(idx)
+    dof = max(problem.n_obs - nf - problem.n_nuisance, 1)
+    base = np.asarray(theta0, dtype=float).copy()
 
-    names = [n for n, v in zip(PARAMETERS, vary) if v]
-    idx = [PARAMETERS.index(n) for n in names]
-    params = lmfit.Parameters()
-    for j, n in enumerate(PARAMETERS):
-        lo, hi = bounds[n]
-        params.add(n, value=float(np.clip(theta0[j], lo * 1.0001, hi / 1.0001)), min=lo, max=hi,
-                   vary=bool(vary[j]))
+    def theta_of(x):
+        th = np.tile(base, (x.shape[0], 1))
+        th[:, idx] = np.exp(x)
+        return th
 
-    def theta_of(p):
-        return np.array([p[n].value for n in PARAMETERS])
+    def evaluate(xs):  # trial points and their Jacobian lanes: one batched call
+        sets = [theta_of(xs)] + [theta_of(xs + REL_STEP * np.eye(nf)[a]) for a in range(nf)]
+        r = problem.residuals(np.stack(sets, axis=1).reshape(-1, 4)).reshape(
+            xs.shape[0], nf + 1, -1)
+        J = (r[:, 1:] - r[:, :1]) / REL_STEP  # (trials, nf, n_obs)
+        return r[:, 0], np.swapaxes(J, 1, 2)
 
-    cache = {}
-
-    def evaluate(p):  # residual and Jacobian lanes in one batched call, kept for jac()
-        th = theta_of(p)
-        key = th.tobytes()
-        if key not in cache:
-            cache.clear()
-            r, J = _jac_log(problem, th, idx)
-            cache[key] = (r, J / th[idx])
-        return cache[key]
-
-    def resid(p):
-        return evaluate(p)[0]
-
-    def jac(p):
-        return evaluate(p)[1]
-
-    out = lmfit.minimize(resid, params, method="least_squares", jac=jac, max_nfev=max_nfev,
-                         x_scale="jac")
-    est = theta_of(out.params)
-    r, J = evaluate(out.params)
-    return {"estimate": est, "idx": idx, "r": r, "J_log": J * est[idx], "chisqr": float(r @ r),
-            "success": bool(out.success), "nfev": int(out.nfev)}
+    x = np.clip(np.log(base[idx]), lo, hi)
+    r, J = (a[0] for a in evaluate(x[None]))
+    chi, lam, calls, success = float(r @ r), 1e-3, 1, False
+    while calls < max_iter:
+        H, g = J.T @ J, J.T @ r
+        D = np.diag(np.diag(H) + 1e-12)
+        gn = -np.linalg.solve(H + lam * D, g)
+        if -(2.0 * g @ gn + gn @ H @ gn) <= FIT_CHI_TOL * chi / dof:
+            success = True
+            break
+        trials = [gn, 3.0 * gn, 9.0 * gn, -np.linalg.solve(H + 10.0 * lam * D, g)]
+        xs = np.clip(x + np.array(trials), lo, hi)
+        rt, Jt = evaluate(xs)
+        calls += 1
+        ct = np.sum(rt**2, axis=1)
+        ct[~np.isfinite(ct)] = np.inf
+        best = int(np.argmin(ct))
+        if ct[best] < chi:
+            x, r, J, chi = xs[best], rt[best], Jt[best], float(ct[best])
+            lam = lam * 10.0 if best == 3 else max(lam / 3.0, 1e-9)
+        else:
+            lam *= 100.0
+    est = theta_of(x[None])[0]
+    return {"estimate": est, "idx": idx, "r": r, "J_log": J, "chisqr": chi,
+            "success": success, "nfev": calls}
 
 
 def correlation_factor(problem, r, max_lag=20):
@@ -493,11 +580,13 @@ def _log_gradients(theta, idx):
     return G[:, idx]
 
 
-def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, n_iter=3):
+def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, chi_tol, n_iter=3):
     """Refit the free parameters of every profile problem (q, value) at once (batched
     Levenberg-Marquardt in ln theta), started on the Wald ellipsoid's conditional optimum
-    ln theta_hat + cov G_q^T / (G_q cov G_q^T) * ln(value / q_hat).  Returns chi^2 per
-    problem and the refitted theta."""
+    ln theta_hat + cov G_q^T / (G_q cov G_q^T) * ln(value / q_hat).  Stops early when no
+    problem's Gauss-Newton model predicts a chi^2 decrease above ``chi_tol`` (a profile
+    point's chi^2 too high by chi_tol moves its interval edge by chi_tol / (2 Z95 s^2) Wald
+    SE, s^2 the chi^2 scale).  Returns chi^2 per problem and the refitted theta."""
     K = len(specs)
     lo = np.log([bounds[n][0] for n in PARAMETERS])
     hi = np.log([bounds[n][1] for n in PARAMETERS])
@@ -538,6 +627,10 @@ def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, n_iter=
         for i in range(K):
             Hd = H[i] + lam[i] * np.diag(np.diag(H[i]) + 1e-12)
             step[i] = -np.linalg.solve(Hd, g[i])
+        gain = -(2.0 * np.einsum("ka,ka->k", g, step)
+                 + np.einsum("ka,kab,kb->k", step, H, step))  # predicted chi^2 decrease
+        if np.all(gain <= chi_tol):
+            break
         lo_f = np.array([lo[f] for f in frees])
         hi_f = np.array([hi[f] for f in frees])
         xt = np.clip(x + step, lo_f, hi_f)
@@ -553,8 +646,11 @@ def profile_intervals(problem, res, bounds, redchi):
     """95 % profile-likelihood intervals of the six quantities (NaN where not found).
 
     Signed root s(c) = +-sqrt((chi^2(q) - chi^2_min) / redchi) at q = q_hat exp(c se_ln q),
-    two secant rounds on s = +-1.96 starting from c = +-2 (Wald standard errors), every
-    profile refit of a round a lane of the same batched integration.  Returns per quantity
+    up to two secant rounds on s = +-1.96 starting from c = +-2 (Wald standard errors), every
+    profile refit of a round a lane of the same batched integration.  A side whose first
+    point brackets the root with a nearly linear profile (1.96 <= s(2) <= 2 (1 + LINEAR_TOL))
+    takes its edge from the secant through (0, 0) and (2, s(2)) and skips the second round
+    (error below 0.01 Wald SE for a profile of that curvature).  Returns per quantity
     (low, high, status) with status "ok", "unbounded" (flat profile or edge beyond
     CI_MAX_SE), "at bound" (the interval reaches a parameter bound) or "not varied".
     """
@@ -574,10 +670,12 @@ def profile_intervals(problem, res, bounds, redchi):
     c_pts = {k: [(0.0, 0.0)] for k in sides}
     at_bound = {k: False for k in sides}
     c_next = {k: 2.0 for k in sides}
+    todo = list(sides)
     for _round in range(2):
-        specs = [(q, qhat[q] * np.exp(s * c_next[(q, s)] * se_ln[q])) for q, s in sides]
-        chi, th = _batched_profiles(problem, specs, theta, idx, bounds, cov, G)
-        for (q, s), c2, t in zip(sides, chi, th):
+        specs = [(q, qhat[q] * np.exp(s * c_next[(q, s)] * se_ln[q])) for q, s in todo]
+        chi, th = _batched_profiles(problem, specs, theta, idx, bounds, cov, G,
+                                    PROFILE_CHI_TOL * redchi)
+        for (q, s), c2, t in zip(todo, chi, th):
             root = np.sqrt(max(c2 - chi0, 0.0) / redchi)
             c_pts[(q, s)].append((c_next[(q, s)], root))
             inside = all(bounds[n][0] * (1 + 1e-6) < t[j] < bounds[n][1] * (1 - 1e-6)
@@ -587,6 +685,10 @@ def profile_intervals(problem, res, bounds, redchi):
             slope = (rb - ra) / (cb - ca)
             c_next[(q, s)] = cb + (Z95 - rb) / slope if slope > 1e-9 else np.inf
             c_next[(q, s)] = float(np.clip(c_next[(q, s)], 0.2, CI_MAX_SE * 1.5))
+        todo = [k for k in todo if at_bound[k] or not (
+            Z95 <= c_pts[k][-1][1] <= c_pts[k][-1][0] * (1.0 + LINEAR_TOL))]
+        if not todo:
+            break
     for q in active:
         edges, status = [], "ok"
         for s in (-1.0, 1.0):
@@ -635,20 +737,23 @@ def _fit_dataset(ds, points):
 
 
 def _goodness(problem, res, bounds, vary, r_squared_min):
-    """n, p, reduced chi^2, weighted R^2 (y2 offsets profiled out), fit_quality, sigma."""
+    """n, p, reduced chi^2, weighted R^2 (y2 offsets profiled out), fit_quality and the
+    residual RMS in data units (all channels; plane mode: the offsets to the nearest model
+    point in v and F)."""
     from .fit import fit_quality
 
     n, p = problem.n_obs, len(res["idx"]) + problem.n_nuisance
     redchi = res["chisqr"] / max(n - p, 1)
-    data = problem.data_vector()
-    _, sig = problem.predict(res["estimate"])  # sigma: in plane mode it depends on the model
-    w = 1.0 / sig[0] ** 2
     ss_res = res["chisqr"]  # weighted, with the y2 offsets profiled out
-    ss_tot = float(np.sum(w * (data - np.average(data, weights=w)) ** 2))
+    ss_tot = problem.total_sum_of_squares()
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
     vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
     quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
-    return n, p, redchi, r2, quality, sig
+    if problem.mode == "plane":
+        rms = float(np.sqrt(np.mean(problem.plane_offsets(res["estimate"]) ** 2)))
+    else:
+        rms = float(np.sqrt(np.mean((res["r"] * problem.sigma) ** 2)))
+    return n, p, redchi, r2, quality, rms
 
 
 def _undetermined_reason(name, status, determined, vary):
@@ -664,7 +769,7 @@ def analyse(ds, points, r_squared_min):
     model's curves for the figure and a summary dict."""
     problem, res, bounds, vary, sens, noise_known = _fit_dataset(ds, points)
     mode, runs = problem.mode, problem.runs
-    n, p, redchi, r2, quality, sig = _goodness(problem, res, bounds, vary, r_squared_min)
+    n, p, redchi, r2, quality, rms = _goodness(problem, res, bounds, vary, r_squared_min)
     reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
     corr = correlation_factor(problem, res["r"])
     if not noise_known:
@@ -680,7 +785,6 @@ def analyse(ds, points, r_squared_min):
                            "model does not describe these data")
     trusted = not reasons
     qv = quantity_values(res["estimate"])[0]
-    rms = float(np.sqrt(np.mean((res["r"] * sig[0]) ** 2)))
     rows = []
     for q, name in enumerate(QUANTITIES):
         lo, hi, status = cis[q]
@@ -708,7 +812,8 @@ def analyse(ds, points, r_squared_min):
             "trust_reason": "; ".join(reasons),
             "ci_method": "profile likelihood",
             "observables": {"time": "y2(t)-y2(0), F(t)" if ds.kind == "recordings"
-                            else "v(t), F(t)", "plane": "v(F) on the falling-force branch",
+                            else "v(t), F(t)", "plane": "distance of (v, F) to the model's F-v trajectory on "
+                            "the falling-force branch",
                             "qrf": "v at F_ext (Eq. 13)"}[mode],
         })
     table = pd.DataFrame(rows)
