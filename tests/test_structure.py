@@ -70,29 +70,21 @@ def test_mouse_sized_recordings_recover_the_structure_within_their_intervals(tmp
     assert not tab.loc["F_max_N", "determined"] and np.isnan(tab.loc["F_max_N", "estimate"])
 
 
-def test_profile_intervals_cover_at_the_nominal_rate():
-    """Coverage over 20 seeds of synthetic recordings (3 masses, 0.4 s): each quantity's 95 %
-    interval holds the true value in at least 16 of 20 (P(X <= 15 | n = 20, p = 0.95) =
-    0.3 %), and all 100 together within 3 binomial SD of 95 % (>= 88.5 %)."""
-    theta = _theta(20.0, 5.0, 0.06, 3000.0)
+def _coverage(theta, make_frames, mode, seeds):
+    """Fit every seed's synthetic data (observations through the library's own
+    ``synthetic_dataset`` and ``observations``), started off the truth; per quantity the
+    number of 95 % intervals holding the truth and the errors in CI half-widths / 1.96."""
     truth = _truth(theta)
-    masses = np.array([0.3, 0.8, 1.3])
     hits = {n: 0 for n in CHECKED}
     z = {n: [] for n in CHECKED}
-    for seed in range(20):
-        rec = S.synthetic_qrm_recordings(theta, masses, np.random.default_rng(1000 + seed),
-                                         t_window_s=(-0.05, 0.4), force_noise_N=0.02)
-        runs = []
-        for m, d in rec.items():
-            post = d[d["time_s"] >= 0].reset_index(drop=True)
-            y2_0 = float(d[d["time_s"] < 0]["y2_m"].mean())
-            runs.append(S.RunObs(f"{m}", m, post["time_s"].to_numpy(), {
-                "dy2_m": (post["y2_m"].to_numpy() - y2_0, S.noise_sd(post["y2_m"])),
-                "force_N": (post["force_N"].to_numpy(), S.noise_sd(post["force_N"]))}))
-        problem = S.Problem(runs, "time")
+    for seed in seeds:
+        ds = S.synthetic_dataset("synthetic", *make_frames(np.random.default_rng(seed)),
+                                 theta[3])
         start = theta * np.array([1.3, 0.8, 0.9, 1.0])
+        problem = S.make_problem(S.observations(ds), mode, start)
         bounds = S.bounds_of(theta, theta[3])
         res = S.fit(problem, start, [True, True, True, False], bounds)
+        assert res["success"], seed
         redchi = res["chisqr"] / (problem.n_obs - 3 - problem.n_nuisance)
         cis, _ = S.profile_intervals(problem, res, bounds,
                                      redchi * S.correlation_factor(problem, res["r"]))
@@ -100,17 +92,90 @@ def test_profile_intervals_cover_at_the_nominal_rate():
         for q, name in enumerate(S.QUANTITIES):
             if name in hits:
                 lo, hi, status = cis[q]
-                assert status == "ok"
+                assert status == "ok", (seed, name, status)
                 hits[name] += int(lo <= truth[name] <= hi)
                 z[name].append((est[q] - truth[name]) / ((hi - lo) / (2 * S.Z95)))
     zsd = {n: float(np.std(v, ddof=1)) for n, v in z.items()}
-    print("coverage hits of 20:", hits, "sd of (estimate - true) / (CI half-width / 1.96):",
-          zsd)
-    # calibrated both ways: the errors' spread matches the intervals' width (the sample SD of
-    # 20 standard normals lies in [0.5, 1.5] with probability > 99.9 %)
+    print("coverage hits of", len(seeds), hits, "sd of (estimate - true) / (CI half-width / "
+          "1.96):", zsd, "mean:", {n: float(np.mean(v)) for n, v in z.items()})
+    return hits, zsd
+
+
+def _assert_nominal_coverage(hits, zsd):
+    """Each quantity's 95 % interval holds the truth in at least 16 of 20 seeds
+    (P(X <= 15 | n = 20, p = 0.95) = 0.3 %), all 100 together in at least 89, and the errors'
+    spread matches the intervals' width (the sample SD of 20 standard normals lies in
+    [0.5, 1.5] with probability > 99.9 %)."""
     assert all(0.5 <= v <= 1.5 for v in zsd.values()), zsd
     assert all(h >= 16 for h in hits.values()), hits
     assert sum(hits.values()) >= 89, hits
+
+
+def test_profile_intervals_cover_at_the_nominal_rate():
+    """Coverage over 20 seeds of synthetic recordings (3 masses, 0.4 s, 5 um, 0.02 N)."""
+    theta = _theta(20.0, 5.0, 0.06, 3000.0)
+
+    def frames(rng):
+        return "recordings", S.synthetic_qrm_recordings(
+            theta, np.array([0.3, 0.8, 1.3]), rng, t_window_s=(-0.05, 0.4),
+            force_noise_N=0.02)
+
+    _assert_nominal_coverage(*_coverage(theta, frames, "time", range(1000, 1020)))
+
+
+def test_time_less_intervals_cover_at_the_nominal_rate():
+    """Coverage over 20 seeds of time-less (v, F) trajectories with errors in both
+    coordinates (the shipped time-less example's muscle and noise, 3 masses, 0.3 s): the
+    orthogonal-distance residual keeps the intervals honest, which the former
+    effective-variance v(F) residual did not (its example missed D and B)."""
+    theta = _theta(2.0, 0.5, 0.03, 400.0)
+
+    def frames(rng):
+        return "fv_trajectories", S.synthetic_fv_trajectories(theta, [0.02, 0.08, 0.14], rng)
+
+    _assert_nominal_coverage(*_coverage(theta, frames, "plane", range(2000, 2020)))
+
+
+def test_the_shipped_time_less_example_is_inside_its_intervals():
+    """data/external/example_model_fv_timeless (truth in its README: F_AE,max 2 N, A 0.5 N,
+    B 0.03 m/s, k_SE 400 N/m): every quantity determined and inside its 95 % interval,
+    reduced chi^2 near 1.  (Not "within 5 %": time-less data are less precise, A's interval
+    is +-8 % wide; the coverage test above shows the intervals are honest.)"""
+    theta = _theta(2.0, 0.5, 0.03, 400.0)
+    ds, out = _fit_folder(REPO / "data" / "external" / "example_model_fv_timeless")
+    tab = out["table"].set_index("parameter")
+    for name, true in _truth(theta).items():
+        r = tab.loc[name]
+        assert r["determined"], (name, r["undetermined_reason"])
+        assert r["ci_low"] <= true <= r["ci_high"], (name, true, r["ci_low"], r["ci_high"])
+    assert out["trusted"] and 0.7 < out["redchi"] < 1.3
+
+
+TIGHT = {"SOLVER_TOL": 1e-10, "START_TOL": 1e-10, "FIT_CHI_TOL": 1e-6,
+         "PROFILE_CHI_TOL": 1e-6, "LINEAR_TOL": 0.0, "FIT_MAX_ITER": 60}
+
+
+@pytest.mark.parametrize("name", ["example_model_qrm", "example_model_fv_timeless"])
+def test_the_fast_settings_agree_with_tight_ones(monkeypatch, name):
+    """The default run's economies (integrator rtol = atol = 1e-7, start grid at 1e-6,
+    convergence tolerances of the fit and the profile refits, one secant round for nearly
+    linear profiles) against rtol = atol = 1e-10, tolerances 1e-6 and two rounds always, on
+    the known-answer datasets: estimates within 0.05 Wald SE, interval edges within 3 % of
+    the half-width, standard errors within 0.1 %."""
+    folder = REPO / "data" / "external" / name
+    _, fast = _fit_folder(folder)
+    for k, v in TIGHT.items():
+        monkeypatch.setattr(S, k, v)
+    _, tight = _fit_folder(folder)
+    f, t = fast["table"].set_index("parameter"), tight["table"].set_index("parameter")
+    for q in CHECKED:
+        a, b = t.loc[q], f.loc[q]
+        hw = (a["ci_high"] - a["ci_low"]) / 2
+        assert abs(b["estimate"] - a["estimate"]) <= 0.05 * a["stderr"], q
+        assert abs(b["ci_low"] - a["ci_low"]) <= 0.03 * hw, q
+        assert abs(b["ci_high"] - a["ci_high"]) <= 0.03 * hw, q
+        assert b["stderr"] == pytest.approx(a["stderr"], rel=1e-3), q
+    assert fast["problem"].n_evaluations < tight["problem"].n_evaluations
 
 
 # --- mismatch -----------------------------------------------------------------------------

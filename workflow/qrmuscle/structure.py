@@ -713,6 +713,17 @@ def mode_of(ds):
     return "time" if ds.kind == "recordings" or "time_s" in ds.columns else "plane"
 
 
+def make_problem(runs, mode, theta0):
+    """The fit's Problem of observations ``runs`` (``observations``) in ``mode``
+    (``mode_of``); time-less data: the model's time grid from the start theta0, fine over 5
+    spring-mass periods of the heaviest mass, coarse to 20 D/k."""
+    T = None
+    if mode == "plane":
+        period = 2 * np.pi * np.sqrt(np.max([r.load for r in runs]) / theta0[2])
+        T = (5.0 * period, max(20.0 * theta0[0] / theta0[2], 5.0 * period))
+    return Problem(runs, mode, T)
+
+
 def _fit_dataset(ds, points):
     """Observations, model problem (mode, time grid), start values, sensitivities and the
     least-squares fit of one dataset.  Returns (problem, res, bounds, vary, sens, noise_known)."""
@@ -725,11 +736,7 @@ def _fit_dataset(ds, points):
     free_F = bool(getattr(ds, "structure_free_F_max", False))
     theta0 = start_values(ds, points)
     bounds = bounds_of(theta0, ds.F_max_N)
-    T = None
-    if mode == "plane":  # model grid: fine over 5 spring-mass periods, coarse to 20 D/k
-        period = 2 * np.pi * np.sqrt(np.max([r.load for r in runs]) / theta0[2])
-        T = (5.0 * period, max(20.0 * theta0[0] / theta0[2], 5.0 * period))
-    problem = Problem(runs, mode, T)
+    problem = make_problem(runs, mode, theta0)
     start, sens, seen = start_and_sensitivities(problem, theta0, bounds)
     vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
     res = fit(problem, start, vary, bounds)
@@ -871,6 +878,47 @@ def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s
         out[float(m)] = pd.DataFrame({"time_s": np.round(t[keep], 9), "y2_m": y2q,
                                       "force_N": Fn})
     return out
+
+
+def synthetic_fv_trajectories(theta, masses_kg, rng, t_end_s=0.3, dt_s=1e-3,
+                              noise=(0.001, 0.005), t_release_s=3.0, solver_tol=1e-9):
+    """Time-less QR_M force-velocity trajectories of the model itself with known theta =
+    (D, R, k, F), as a curve digitised from a publication: the full protocol
+    (protocols.simulate_qrm), the samples from the release to ``t_end_s`` every ``dt_s``,
+    Gaussian noise of ``noise`` = (m/s, N) from ``rng`` on v_CE and F_CE (per mass: all
+    velocities, then all forces), no time column.  Returns {mass_kg: DataFrame
+    velocity_m_s, force_N} (shortening negative)."""
+    from .protocols import Geometry, Muscle, Solver, simulate_qrm
+
+    D, R, k, F = (float(x) for x in theta)
+    mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
+    res = simulate_qrm(mus, Geometry(), Solver(solver_tol, solver_tol),
+                       np.asarray(masses_kg, float), t_release_s, dt_s, [],
+                       convergence_tol=1e-12, t_max_s=t_end_s, dt_pre_s=0.01)
+    post = res.samples_t >= 0
+    out = {}
+    for i, m in enumerate(masses_kg):
+        y = res.samples_y[i, post]
+        v = y[:, 2] + noise[0] * rng.standard_normal(y.shape[0])
+        f = np.maximum(0.0, y[:, 1]) + noise[1] * rng.standard_normal(y.shape[0])
+        out[float(m)] = pd.DataFrame({"velocity_m_s": v, "force_N": f})
+    return out
+
+
+def synthetic_dataset(name, kind, frames, F_max_N, k_SE_N_m=None):
+    """An in-memory ``external.Dataset`` of QR_M runs {mass_kg: DataFrame in contract
+    columns} (synthetic_qrm_recordings, synthetic_fv_trajectories), for ``observations``
+    and ``analyse`` without files."""
+    from pathlib import Path
+
+    from .external import Dataset, Run
+
+    runs = tuple(Run(f"run_{i}", "mass_kg", float(m), d.reset_index(drop=True))
+                 for i, (m, d) in enumerate(frames.items()))
+    cols = {c: c for c in runs[0].data.columns}
+    return Dataset(name=name, folder=Path(name), description="synthetic", source="synthetic",
+                   kind=kind, F_max_N=float(F_max_N), velocity_sign="shortening_negative",
+                   delimiter=",", columns=cols, runs=runs, k_SE_N_m=k_SE_N_m)
 
 
 def write_recordings_dataset(folder, recordings, F_max_N, description, source, extra=None):

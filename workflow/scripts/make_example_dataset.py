@@ -233,23 +233,18 @@ def make_known_qrm_dataset(out: Path) -> dict:
 
 def make_timeless_dataset(out: Path) -> dict:
     """A mouse-sized model's QR_M (v, F) trajectories without time, with noise."""
-    from qrmuscle.protocols import Geometry, Muscle, Solver
+    from qrmuscle.structure import synthetic_fv_trajectories
 
     theta = _theta(TIMELESS)
-    D, R, k, F = theta
-    mus = Muscle("timeless", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
-    res = simulate_qrm(mus, Geometry(), Solver(1e-9, 1e-9), np.asarray(TIMELESS_MASSES_KG),
-                       3.0, 0.001, [], convergence_tol=1e-12, t_max_s=0.3, dt_pre_s=0.01)
     rng = np.random.Generator(np.random.PCG64(TIMELESS_SEED))
-    post = res.samples_t >= 0
+    traj = synthetic_fv_trajectories(theta, TIMELESS_MASSES_KG, rng, t_end_s=0.3, dt_s=0.001,
+                                     noise=TIMELESS_NOISE)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
-    for i, m in enumerate(TIMELESS_MASSES_KG):
-        y = res.samples_y[i, post]
-        v = y[:, 2] + TIMELESS_NOISE[0] * rng.standard_normal(y.shape[0])
-        f = np.maximum(0.0, y[:, 1]) + TIMELESS_NOISE[1] * rng.standard_normal(y.shape[0])
+    for m, d in zip(TIMELESS_MASSES_KG, traj.values()):
         name = f"fv_{_grams(m)}.csv"
-        lines = ["v_m_s,F_N"] + [f"{a:.6f},{b:.5f}" for a, b in zip(v, f)]
+        lines = ["v_m_s,F_N"] + [f"{a:.6f},{b:.5f}" for a, b in
+                                 zip(d["velocity_m_s"], d["force_N"])]
         (out / name).write_text("\n".join(lines) + "\n")
         runs.append({"file": name, "mass_kg": m})
     doc = {
