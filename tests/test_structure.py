@@ -297,6 +297,40 @@ def test_structure_free_f_max_must_be_a_boolean(tmp_path):
         load_dataset(folder)
 
 
+def test_structure_opt_out_must_be_a_boolean_and_removes_the_targets(tmp_path):
+    """``structure: false`` in dataset.yaml: no structure job for that dataset (its points,
+    fits and fv.png stay); any other value is refused at parse time naming dataset, file,
+    key and value."""
+    folder = _short_dataset(tmp_path, 100)
+    meta = yaml.safe_load((folder / "dataset.yaml").read_text())
+    meta["structure"] = "no"
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta))
+    with pytest.raises(ExternalDataError, match=r"dataset 'short', file 'dataset.yaml', key "
+                                                r"'structure': structure must be true or "
+                                                r"false .*got 'no'"):
+        load_dataset(folder)
+    wd = make_workdir(tmp_path / "wd")
+    for name in ("example_model_fv", "example_model_qrm"):
+        shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
+    assert load_dataset(wd / "data" / "external" / "example_model_fv").structure is False
+    out = snakemake(wd, "-n", "-j1").stdout
+    assert "results/external/example_model_qrm/structure.parquet" in out
+    assert "results/external/example_model_fv/structure.parquet" not in out
+    assert "results/external/example_model_fv/fits.parquet" in out
+
+
+def test_fv_trajectories_with_time_recover_the_default_muscle():
+    """The v(t), F(t) path on the shipped noise-free example_model_fv (opted out of the
+    default run): the default rat's D, R, k_SE come back within 1e-5."""
+    theta = _theta(13.39, 2.68, 0.0416, 2401.0)
+    ds, out = _fit_folder(REPO / "data" / "external" / "example_model_fv")
+    assert out["mode"] == "time"
+    tab = out["table"].set_index("parameter")
+    for name, true in _truth(theta).items():
+        assert tab.loc[name, "estimate"] == pytest.approx(true, rel=1e-5), name
+    assert out["trusted"]
+
+
 # --- the shipped known-answer dataset through snakemake --------------------------------------
 
 

@@ -38,7 +38,8 @@ COLUMNS = {  # contract column names per kind: (required, optional)
     "recordings": (("time_s", "y2_m", "force_N"), ("y1_m",)),
 }
 REQUIRED_KEYS = ("description", "source", "kind", "F_max_N", "columns", "runs")
-OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s", "structure_free_F_max")
+OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s", "structure_free_F_max",
+                 "structure")
 LOADS = ("mass_kg", "F_ext_N")  # QR_M runs carry mass_kg, QR_F runs F_ext_N
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 MIN_RUNS = 3  # the F_AE,max-free fit has three parameters
@@ -91,6 +92,7 @@ class Dataset:
     k_SE_N_m: float | None = None
     t_eval_s: float | None = None
     structure_free_F_max: bool = False  # structure fit: F_AE,max free (structure.py)
+    structure: bool = True  # false: no structure fit (structure.parquet, .png) for this one
 
     @property
     def load_name(self) -> str:
@@ -236,6 +238,10 @@ def _check_meta(name, meta) -> dict:
     if not isinstance(free_F, bool):
         _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
               key="'structure_free_F_max'")
+    structure = meta.get("structure", True)
+    if not isinstance(structure, bool):
+        _fail(name, Y, f"structure must be true or false (false: no structure fit), got "
+              f"{structure!r}", key="'structure'")
     k_SE = _positive(name, meta, "k_SE_N_m", required=False)
     t_eval = _positive(name, meta, "t_eval_s", required=False)
     delim = meta.get("delimiter", ",")
@@ -249,7 +255,8 @@ def _check_meta(name, meta) -> dict:
         _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
-            "t_eval_s": t_eval, "structure_free_F_max": free_F, "delimiter": delim,
+            "t_eval_s": t_eval, "structure_free_F_max": free_F, "structure": structure,
+            "delimiter": delim,
             "columns": dict(cols), "runs": out_runs,
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 

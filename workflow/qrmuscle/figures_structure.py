@@ -173,7 +173,7 @@ def _parameter_box(ax, out, t):
     lines.append(f"reduced chi^2 = {_fmt(rc)} (trusted if <= 2)")
     ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
             fontsize=7, family="monospace",
-            bbox={"fc": "white", "ec": GREY if out["trusted"] else RED})
+            bbox={"fc": "white", "alpha": 0.8, "ec": GREY if out["trusted"] else RED})
 
 
 def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
@@ -185,7 +185,7 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     t = table.set_index("parameter")
     theta = out["theta"]
     qrm = load_name == "mass_kg"
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0), layout="constrained")
     norm = _mass_colours(np.array([r.load for r in out["runs"]]))
     _panel_trajectories(axes[0], out, curves, points, theta, F_max_N, norm, qrm)
     _panel_force_or_residuals(axes[1], out, curves, points, norm)
@@ -195,6 +195,5 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     import textwrap
 
     fig.suptitle(f"Structure of {name}: " + "\n".join(textwrap.wrap(head, 150)),
-                 fontsize=9, color="k" if out["trusted"] else RED)
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
+                 fontsize=9, color="k" if out["trusted"] else RED)  # constrained: no gap
     return fig

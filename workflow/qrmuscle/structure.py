@@ -429,17 +429,19 @@ def bounds_of(theta0, F_data):
             "F_max_N": (0.5 * F_data, 2.0 * F_data)}
 
 
-def start_and_sensitivities(problem, theta0, bounds):
+def start_and_sensitivities(problem, theta0, bounds, k_known=False):
     """One batched call: the sensitivities d r / d ln(theta) at the start (column norms, in
     noise SD per 100 % change, and which are non-zero) and the best of a small grid around it
-    (D x 1/2..16: the naive QR_M hyperbola underestimates D_PDE,max; R x 1/2..2, k x 1/2..2)."""
+    (D x 1/2..16: the naive QR_M hyperbola underestimates D_PDE,max; R x 1/2..2; k x 1/2..2
+    unless ``k_known``, k_SE_N_m given in dataset.yaml: 18 sets instead of 54, the grid's
+    lanes are most of its cost)."""
     sets = [theta0] + [theta0 * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0)
                        for j in range(4)]
     lo = [bounds[n][0] for n in PARAMETERS]
     hi = [bounds[n][1] for n in PARAMETERS]
     for a in (1.0, 0.5, 2.0, 4.0, 8.0, 16.0):  # factor 1 first: ties (unseen k) keep the start
         for b in (1.0, 0.5, 2.0):
-            for c in (1.0, 0.5, 2.0):
+            for c in (1.0,) if k_known else (1.0, 0.5, 2.0):
                 th = theta0 * np.array([a, b, c, 1.0])
                 th[1] = min(th[1], 0.95)
                 sets.append(np.clip(th, lo, hi))
@@ -737,7 +739,8 @@ def _fit_dataset(ds, points):
     theta0 = start_values(ds, points)
     bounds = bounds_of(theta0, ds.F_max_N)
     problem = make_problem(runs, mode, theta0)
-    start, sens, seen = start_and_sensitivities(problem, theta0, bounds)
+    start, sens, seen = start_and_sensitivities(problem, theta0, bounds,
+                                                ds.k_SE_N_m is not None)
     vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
     res = fit(problem, start, vary, bounds)
     return problem, res, bounds, vary, sens, noise_known

@@ -7,8 +7,9 @@ from qrmuscle import external as _external  # noqa: E402
 from qrmuscle import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
-for _ds in EXTERNAL.values():  # data too short for the structure fit: refused here too
-    _structure.check_dataset(_ds)
+EXTERNAL_STRUCTURE = [n for n in sorted(EXTERNAL) if EXTERNAL[n].structure]
+for _n in EXTERNAL_STRUCTURE:  # data too short for the structure fit: refused here too
+    _structure.check_dataset(EXTERNAL[_n])
 EXTERNAL_KAPPA = [n for n in sorted(EXTERNAL) if EXTERNAL[n].has_kappa]
 EXTERNAL_PLAIN = [n for n in sorted(EXTERNAL) if not EXTERNAL[n].has_kappa]
 EXTERNAL_PARAMS = dict(
@@ -23,7 +24,7 @@ EXTRA_TARGETS.append(lambda: _external.targets(EXTERNAL))
 EXTRA_TARGETS.append(
     lambda: [
         f"results/external/{n}/{f}"
-        for n in sorted(EXTERNAL)
+        for n in EXTERNAL_STRUCTURE
         for f in ("structure.parquet", "structure.png")
     ]
 )
@@ -101,7 +102,7 @@ rule external_structure:
     benchmark:
         "results/benchmarks/rules/external_structure/{dataset}.tsv"
     wildcard_constraints:
-        dataset=_external.wildcard_pattern(EXTERNAL),
+        dataset=_external.wildcard_pattern(EXTERNAL_STRUCTURE),
     conda:
         ENV
     params:

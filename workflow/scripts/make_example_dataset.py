@@ -147,11 +147,15 @@ def make_fv_dataset(out: Path, cfg) -> dict:
         "k_SE_N_m": float(cfg["muscles"][MUSCLE]["k_SE_N_m"]),
         "velocity_sign": "shortening_positive",
         "delimiter": "\t",
+        "structure": False,
         "columns": {"time_s": "time", "velocity_m_s": "shortening_speed", "force_N": "force"},
         "runs": runs,
     }
     _write_yaml(out / "dataset.yaml", doc, "# Example dataset (see README.md): model QR_M "
-                "force-velocity trajectories.\n")
+                "force-velocity trajectories.\n# structure: false -- noise-free model data "
+                "of the default muscle: its structure fit\n# would only restate the "
+                "parameters (example_model_qrm shows that with noise; docs/external_data.md)."
+                "\n")
     return {"exact_vmax": exact}
 
 
@@ -207,6 +211,11 @@ are, for comparison with `results/external/example_model_fv/points.parquet`:
 {rows}
 
 At v_max the acceleration is zero, so F_CE = m g there (Eq. 15).
+
+`structure: false` in `dataset.yaml`: the default run makes no structure fit of these
+noise-free trajectories (it would restate the default muscle's parameters with intervals
+set by a noise floor; `example_model_qrm` shows recovery of a known structure with
+sensor-like noise).  `tests/test_structure.py` fits them anyway (the v(t), F(t) path).
 
 Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
 """
@@ -296,8 +305,9 @@ k_SE = {k} N/m (D_PDE,max = {D:.6g} N s/m, R_PDE = {R:.6g}), masses {masses} kg,
 digitised from a publication would come.  Noise: {sv} m/s on v, {sF} N on F (numpy PCG64
 seed {seed}).  Comma-separated, columns `v_m_s` (shortening negative), `F_N`.
 
-Without time the structure fit compares the model's v(F) along the branch where the force
-falls monotonically with the data's (docs/external_data.md).
+Without time the structure fit measures each (v, F) point's distance to the model's F-v
+trajectory on the branch where the force falls monotonically, scaled by the noise of each
+axis (errors in both variables; docs/external_data.md).
 
 Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
 """
