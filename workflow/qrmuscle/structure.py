@@ -1,7 +1,7 @@
 """Interpret an experiment: the AE-PDE-SE structure of an external dataset (issue 13).
 
-The model's parameters theta = (D_PDE,max, R_PDE, k_SE, F_AE,max) are fitted (lmfit, trust
-region least squares) to what the dataset really has, by running the model itself inside the
+The model's parameters theta = (D_PDE,max, R_PDE, k_SE, F_AE,max) are fitted (batched
+Levenberg-Marquardt least squares in ln theta, ``fit``) to what the dataset really has, by running the model itself inside the
 fit (simulation in the loop, Eqs. 13, 15 from the release state F_SE = F_AE,max, v_CE = 0):
 
 * QR_M ``recordings`` (time, y2, force): the whole recording after release, CE displacement
@@ -9,15 +9,16 @@ fit (simulation in the loop, Eqs. 13, 15 from the release state F_SE = F_AE,max,
   displacement is what the encoder measures, its errors are independent sample to sample, a
   differentiated velocity's are not, so chi^2 and the intervals stay honest);
 * QR_M ``fv_trajectories`` with time: v_CE(t) and F_CE(t);
-* QR_M ``fv_trajectories`` without time: the data's velocity against the model's velocity at
-  the data's force along the branch of the trajectory where the force falls monotonically
-  (v as a function of F), with an effective variance sigma_v^2 + (dv/dF)^2 sigma_F^2;
+* QR_M ``fv_trajectories`` without time: errors in both variables, each (v, F) point's
+  distance to the model's F-v trajectory in noise units (orthogonal distance regression) on
+  the branch where the force falls monotonically;
 * QR_F points (any kind; ``external.analyse``'s points): velocity at its force, Eq. 13 with
   F_SE = F_ext (Eq. 14; k_SE does not enter, its sensitivity is exactly zero).
 
 Every evaluation is one batched integration: the parameter sets of the residual and of its
-forward-difference Jacobian (and of every profile-likelihood refit) are lanes of one
-``integrate.solve_batch`` call, each lane integrated exactly as if it were alone.
+forward-difference Jacobian (of every trial step of the fit and of every profile-likelihood
+refit) are lanes of one ``integrate.solve_batch`` call, each lane integrated exactly as if it
+were alone.  Lanes are cheap, sequential calls are what costs.
 
 Noise (the residuals' weights) is estimated from the data alone, per run and channel, before
 the fit: the RMS of the residual of a local polynomial (Savitzky-Golay, order 4, 11 samples,
