@@ -1,8 +1,9 @@
 """Interpret an experiment: the AE-PDE-SE structure of an external dataset (issue 13).
 
 The model's parameters theta = (D_PDE,max, R_PDE, k_SE, F_AE,max) are fitted (batched
-Levenberg-Marquardt least squares in ln theta, ``fit``) to what the dataset really has, by running the model itself inside the
-fit (simulation in the loop, Eqs. 13, 15 from the release state F_SE = F_AE,max, v_CE = 0):
+Levenberg-Marquardt least squares in ln theta, ``fit``) to what the dataset really has, by
+running the model itself inside the fit (simulation in the loop, Eqs. 13, 15 from the
+release state F_SE = F_AE,max, v_CE = 0):
 
 * QR_M ``recordings`` (time, y2, force): the whole recording after release, CE displacement
   y2(t) - y2(0) and F_CE(t) (the velocity is the derivative of the displacement; the
@@ -823,7 +824,8 @@ def analyse(ds, points, r_squared_min):
             "trust_reason": "; ".join(reasons),
             "ci_method": "profile likelihood",
             "observables": {"time": "y2(t)-y2(0), F(t)" if ds.kind == "recordings"
-                            else "v(t), F(t)", "plane": "distance of (v, F) to the model's F-v trajectory on "
+                            else "v(t), F(t)",
+                            "plane": "distance of (v, F) to the model's F-v trajectory on "
                             "the falling-force branch",
                             "qrf": "v at F_ext (Eq. 13)"}[mode],
         })
