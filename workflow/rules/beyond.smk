@@ -52,6 +52,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_identifiability.log",
         benchmark:
             "results/benchmarks/rules/beyond_identifiability/{muscle}.tsv"
+        priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
         conda:
             ENV
         params:
@@ -122,6 +123,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_figures.log",
         benchmark:
             "results/benchmarks/rules/beyond_figures/{muscle}.tsv"
+        priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
         conda:
             ENV
         params:
