@@ -76,9 +76,9 @@ def _panel_trajectories(ax, out, curves, points, theta, F_max_N, norm, qrm):
             c = MASS_CMAP(norm(r.load))
             v = _data_velocity(r)
             vmax = max(vmax, float(np.max(-v)))
-            ax.plot(-v, r.channels["force_N"][0], ".", ms=1.5, color=c, alpha=0.5)
-        for f, g in curves.groupby("file", sort=True):
-            ax.plot(-g["velocity_m_s"], g["force_N"], "--", color="k", lw=0.8)
+            ax.plot(-v, r.channels["force_N"][0], ".", ms=2, color=c, alpha=0.7, zorder=3)
+        for f, g in curves.groupby("file", sort=True):  # beneath the data, which it would hide
+            ax.plot(-g["velocity_m_s"], g["force_N"], "--", color="k", lw=0.6, alpha=0.6)
         ax.plot([], [], ".", color=GREY, label="data")
         ax.plot([], [], "--", color="k", label="fitted AE-PDE-SE model")
     else:
