@@ -10,14 +10,21 @@ from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, _mass_colours,
 
 def _data_velocity(run):
     """Display only: the data's velocity (recordings: Savitzky-Golay derivative of y2)."""
-    from scipy.signal import savgol_filter
+    from .structure import savgol_weights
 
     if "velocity_m_s" in run.channels:
         return run.channels["velocity_m_s"][0]
     dt = float(np.median(np.diff(run.t)))
     x = run.channels["dy2_m"][0]
     w = min(11, x.size - (1 - x.size % 2))
-    return savgol_filter(x, w, 3, deriv=1, delta=dt)
+    h = w // 2
+    v = np.empty_like(x)  # cubic least squares over w samples; the edges from the end windows
+    v[h:x.size - h] = np.convolve(x, savgol_weights(w, 3, 1)[::-1], mode="valid") / dt
+    tt = (np.arange(w) - h) * dt
+    for sl, at in ((slice(0, w), slice(0, h)), (slice(x.size - w, x.size), slice(-h, None))):
+        c = np.polynomial.polynomial.polyfit(tt, x[sl], 3)
+        v[at] = np.polynomial.polynomial.polyval(tt[at], np.polynomial.polynomial.polyder(c))
+    return v
 
 
 def _fmt(x, unit=""):
@@ -69,9 +76,9 @@ def _panel_trajectories(ax, out, curves, points, theta, F_max_N, norm, qrm):
             c = MASS_CMAP(norm(r.load))
             v = _data_velocity(r)
             vmax = max(vmax, float(np.max(-v)))
-            ax.plot(-v, r.channels["force_N"][0], ".", ms=1.5, color=c, alpha=0.5)
-        for f, g in curves.groupby("file", sort=True):
-            ax.plot(-g["velocity_m_s"], g["force_N"], "--", color="k", lw=0.8)
+            ax.plot(-v, r.channels["force_N"][0], ".", ms=2, color=c, alpha=0.7, zorder=3)
+        for f, g in curves.groupby("file", sort=True):  # beneath the data, which it would hide
+            ax.plot(-g["velocity_m_s"], g["force_N"], "--", color="k", lw=0.6, alpha=0.6)
         ax.plot([], [], ".", color=GREY, label="data")
         ax.plot([], [], "--", color="k", label="fitted AE-PDE-SE model")
     else:
@@ -101,17 +108,18 @@ def _panel_force_or_residuals(ax, out, curves, points, norm):
         ax.set_xlabel("time after release (s)")
         ax.set_ylabel(YLABEL)
         ax.set_title("(b) force over time")
-    else:
-        data = problem.data_vector()
-        pred, sig = problem.predict(theta)
-        Fx = (np.concatenate([r.channels["force_N"][0][b] for r, b in
+    else:  # the fit's own weighted residuals at the estimate (no new integration)
+        r = out["result"]["r"]
+        Fx = (np.concatenate([r_.channels["force_N"][0][b] for r_, b in
                               zip(problem.runs, problem._branch)])
               if problem.mode == "plane" else points["force_N"].to_numpy())
-        ax.plot(Fx, (data - pred[0]) / sig[0], ".", ms=2, color="k")
+        ax.plot(Fx, -r if problem.mode == "qrf" else r, ".", ms=2, color="k")
         ax.axhline(0, color=GREY, lw=0.8)
         ax.set_xlabel(YLABEL)
-        ax.set_ylabel("weighted residual (data - model) / sigma")
-        ax.set_title("(b) residuals in v(F)" if problem.mode == "plane" else "(b) residuals")
+        ax.set_ylabel("signed distance to the model's F-v curve / noise" if problem.mode ==
+                      "plane" else "weighted residual (data - model) / sigma")
+        ax.set_title("(b) residuals: distance to the model's F-v trajectory"
+                     if problem.mode == "plane" else "(b) residuals")
 
 
 def _panel_hill(ax, name, t, theta, points, fits, F_max_N, qrm):
@@ -165,7 +173,7 @@ def _parameter_box(ax, out, t):
     lines.append(f"reduced chi^2 = {_fmt(rc)} (trusted if <= 2)")
     ax.text(0.97, 0.45, "\n".join(lines), transform=ax.transAxes, ha="right", va="top",
             fontsize=7, family="monospace",
-            bbox={"fc": "white", "ec": GREY if out["trusted"] else RED})
+            bbox={"fc": "white", "alpha": 0.8, "ec": GREY if out["trusted"] else RED})
 
 
 def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
@@ -177,7 +185,7 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     t = table.set_index("parameter")
     theta = out["theta"]
     qrm = load_name == "mass_kg"
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.0), layout="constrained")
     norm = _mass_colours(np.array([r.load for r in out["runs"]]))
     _panel_trajectories(axes[0], out, curves, points, theta, F_max_N, norm, qrm)
     _panel_force_or_residuals(axes[1], out, curves, points, norm)
@@ -187,6 +195,5 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     import textwrap
 
     fig.suptitle(f"Structure of {name}: " + "\n".join(textwrap.wrap(head, 150)),
-                 fontsize=9, color="k" if out["trusted"] else RED)
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
+                 fontsize=9, color="k" if out["trusted"] else RED)  # constrained: no gap
     return fig

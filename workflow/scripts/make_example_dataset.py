@@ -147,11 +147,15 @@ def make_fv_dataset(out: Path, cfg) -> dict:
         "k_SE_N_m": float(cfg["muscles"][MUSCLE]["k_SE_N_m"]),
         "velocity_sign": "shortening_positive",
         "delimiter": "\t",
+        "structure": False,
         "columns": {"time_s": "time", "velocity_m_s": "shortening_speed", "force_N": "force"},
         "runs": runs,
     }
     _write_yaml(out / "dataset.yaml", doc, "# Example dataset (see README.md): model QR_M "
-                "force-velocity trajectories.\n")
+                "force-velocity trajectories.\n# structure: false -- noise-free model data "
+                "of the default muscle: its structure fit\n# would only restate the "
+                "parameters (example_model_qrm shows that with noise; docs/external_data.md)."
+                "\n")
     return {"exact_vmax": exact}
 
 
@@ -208,6 +212,11 @@ are, for comparison with `results/external/example_model_fv/points.parquet`:
 
 At v_max the acceleration is zero, so F_CE = m g there (Eq. 15).
 
+`structure: false` in `dataset.yaml`: the default run makes no structure fit of these
+noise-free trajectories (it would restate the default muscle's parameters with intervals
+set by a noise floor; `example_model_qrm` shows recovery of a known structure with
+sensor-like noise).  `tests/test_structure.py` fits them anyway (the v(t), F(t) path).
+
 Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
 """
 
@@ -233,23 +242,18 @@ def make_known_qrm_dataset(out: Path) -> dict:
 
 def make_timeless_dataset(out: Path) -> dict:
     """A mouse-sized model's QR_M (v, F) trajectories without time, with noise."""
-    from qrmuscle.protocols import Geometry, Muscle, Solver
+    from qrmuscle.structure import synthetic_fv_trajectories
 
     theta = _theta(TIMELESS)
-    D, R, k, F = theta
-    mus = Muscle("timeless", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
-    res = simulate_qrm(mus, Geometry(), Solver(1e-9, 1e-9), np.asarray(TIMELESS_MASSES_KG),
-                       3.0, 0.001, [], convergence_tol=1e-12, t_max_s=0.3, dt_pre_s=0.01)
     rng = np.random.Generator(np.random.PCG64(TIMELESS_SEED))
-    post = res.samples_t >= 0
+    traj = synthetic_fv_trajectories(theta, TIMELESS_MASSES_KG, rng, t_end_s=0.3, dt_s=0.001,
+                                     noise=TIMELESS_NOISE)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
-    for i, m in enumerate(TIMELESS_MASSES_KG):
-        y = res.samples_y[i, post]
-        v = y[:, 2] + TIMELESS_NOISE[0] * rng.standard_normal(y.shape[0])
-        f = np.maximum(0.0, y[:, 1]) + TIMELESS_NOISE[1] * rng.standard_normal(y.shape[0])
+    for m, d in zip(TIMELESS_MASSES_KG, traj.values()):
         name = f"fv_{_grams(m)}.csv"
-        lines = ["v_m_s,F_N"] + [f"{a:.6f},{b:.5f}" for a, b in zip(v, f)]
+        lines = ["v_m_s,F_N"] + [f"{a:.6f},{b:.5f}" for a, b in
+                                 zip(d["velocity_m_s"], d["force_N"])]
         (out / name).write_text("\n".join(lines) + "\n")
         runs.append({"file": name, "mass_kg": m})
     doc = {
@@ -301,8 +305,9 @@ k_SE = {k} N/m (D_PDE,max = {D:.6g} N s/m, R_PDE = {R:.6g}), masses {masses} kg,
 digitised from a publication would come.  Noise: {sv} m/s on v, {sF} N on F (numpy PCG64
 seed {seed}).  Comma-separated, columns `v_m_s` (shortening negative), `F_N`.
 
-Without time the structure fit compares the model's v(F) along the branch where the force
-falls monotonically with the data's (docs/external_data.md).
+Without time the structure fit measures each (v, F) point's distance to the model's F-v
+trajectory on the branch where the force falls monotonically, scaled by the noise of each
+axis (errors in both variables; docs/external_data.md).
 
 Re-make (identical bytes): `.venv/bin/python workflow/scripts/make_example_dataset.py`.
 """
