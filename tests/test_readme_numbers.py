@@ -94,6 +94,19 @@ def test_calibration_doc_search_numbers_are_the_csvs():
         in doc
 
 
+def test_calibration_doc_second_pass_tables_are_the_shipped_logs():
+    """The second pass's search, sensitivity and ablation tables of docs/calibration.md are
+    rendered from the CSVs shipped beside it (copies of the calibrate target's artefacts)."""
+    from qrmuscle.readme_numbers import calibration_blocks
+
+    doc = (REPO / "docs" / "calibration.md").read_text()
+    blocks = calibration_blocks(REPO / "docs" / "calibration")
+    assert set(blocks) == {"search-second-pass", "sensitivity-stage3", "sensitivity-stage4",
+                           "ablation"}
+    for name, text in blocks.items():
+        assert _block(doc, name).strip() == text.strip(), name
+
+
 def test_calibration_doc_calibrated_values_are_the_config():
     doc = (REPO / "docs" / "calibration.md").read_text()
     rig = default_config()["hw"]["rig"]
