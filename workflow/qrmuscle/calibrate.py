@@ -111,9 +111,12 @@ def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeat
 
     pf = extract_recordings.recordings_qrf_points(pd.DataFrame(rec_f), t_eval_s, filt)
     pm = extract_recordings.recordings_qrm_points(pd.DataFrame(rec_m), filt, conv_window_s)
+    # as the pipeline's fits (fit_hyperbolas): a negative force is no tension, left out of the
+    # fits (the shipped stage-3 and stage-4 searches still fitted them, docs/calibration.md)
+    fit_f, fit_m = pf[pf["force_N"] >= 0.0], pm[pm["force_at_vmax_N"] >= 0.0]
     par = {"F_max_N": muscle.F_max_N, "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m,
            "R_PDE": muscle.R_PDE}
-    fits = fit.fit_table({"hw_qrf": pf, "hw_qrm": pm}, par, fit_cfg).set_index("dataset")
+    fits = fit.fit_table({"hw_qrf": fit_f, "hw_qrm": fit_m}, par, fit_cfg).set_index("dataset")
     out = {}
     for ds in ("hw_qrf", "hw_qrm"):
         for col in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):

@@ -3,7 +3,7 @@
 description: QR_M quick releases on the project's emulated hardware rig (paper Sect. 2.4), rat gastrocnemius
   parameters; one run per mass
 source: made by workflow/scripts/make_example_dataset.py (rig.qrm_sweep, seed 20120211, config/config.yaml
-  hw.rig)
+  hw.rig of commit df39e30, the first-pass rig, before the second-pass mechanisms of docs/calibration.md)
 kind: recordings
 F_max_N: 10.73
 k_SE_N_m: 2401.0
