@@ -98,6 +98,25 @@ def convergence_deviation(qrm_points, D_PDE_max_N_s_m, R_PDE, F_max_N) -> float:
     return float(np.median(dev))
 
 
+def evaluation_context(params, parameters_row, qrf_repeats, qrm_repeats, seeds) -> dict:
+    """The keyword arguments of ``evaluate`` except ``rig`` from a rule's params (model, qrf,
+    hw, masses_kg, t_release_s, extract, fit) and the muscle's parameters.parquet row."""
+    from .config import qrf_forces_N
+    from .pipeline import geometry_from, muscle_from_row
+
+    muscle = muscle_from_row(parameters_row, params.model["q_AE"])
+    return dict(
+        muscle=muscle, geometry=geometry_from(params.model),
+        forces_N=qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"]),
+        masses_kg=np.asarray(params.masses_kg), qrf_repeats=int(qrf_repeats),
+        qrm_repeats=int(qrm_repeats), t_release_s=params.t_release_s,
+        t_eval_s=params.qrf["t_eval_s"], qrf_after_s=params.hw["qrf_record_after_s"],
+        qrm_after_s=params.hw["qrm_record_after_s"], filt=params.extract,
+        conv_window_s=params.extract["convergence_window_s"], fit_cfg=params.fit,
+        seed=[int(x) for x in seeds],
+    )
+
+
 def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeats,
              t_release_s, t_eval_s, qrf_after_s, qrm_after_s, filt, conv_window_s, fit_cfg,
              seed):

@@ -5,31 +5,20 @@ noise comes from calibration.seeds only (the report's hw.seeds are never searche
 writes the sensitivity of every target to every searched value at the result
 (docs/calibration.md, "what determines what")."""
 
-import numpy as np
 import pandas as pd
 import yaml
 
 from qrmuscle import calibrate
 from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet
-from qrmuscle.config import qrf_forces_N, rig_values
-from qrmuscle.pipeline import geometry_from, muscle_from_row
+from qrmuscle.config import rig_values
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "calibrate_rig", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 params = snakemake.params
 par = read_parquet(snakemake.input.parameters).iloc[0]
-muscle = muscle_from_row(par, params.model["q_AE"])
-ctx = dict(
-    muscle=muscle, geometry=geometry_from(params.model),
-    forces_N=qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"]),
-    masses_kg=np.asarray(params.masses_kg), qrf_repeats=params.search["qrf_repeats"],
-    qrm_repeats=params.search["qrm_repeats"], t_release_s=params.t_release_s,
-    t_eval_s=params.qrf["t_eval_s"], qrf_after_s=params.hw["qrf_record_after_s"],
-    qrm_after_s=params.hw["qrm_record_after_s"], filt=params.extract,
-    conv_window_s=params.extract["convergence_window_s"], fit_cfg=params.fit,
-    seed=list(params.seeds),
-)
+ctx = calibrate.evaluation_context(params, par, params.search["qrf_repeats"], params.search["qrm_repeats"],
+                                   params.seeds)
 base = rig_values(params.hw["rig"])
 names = list(calibrate.SEARCHED)
 history, best, best_row = calibrate.search(
