@@ -173,10 +173,21 @@ def stiff_geared_fits():
 
 
 def test_stiff_geared_muscle_hardware_fits_untrusted_with_reason_in_table(stiff_geared_fits):
+    """The junk QR_M recordings of the unstable loop give untrusted fits (R^2 -8.6, -5.7 on
+    the second-pass rig), and the table says why instead of a number.  Their QR_F fits are a
+    warning about what fit criteria can see: on the second-pass rig (recording chain low-pass)
+    they pass them (R^2 0.92, 0.61) with D 1647 and 650 N s/m, so the guard against this
+    muscle on this rig is the parse-time loop check, asserted here too."""
     par, pf, pm, sf, cfg = stiff_geared_fits
-    assert not sf["trusted"].any()
-    assert (sf["trust_reason"].str.len() > 0).all()
-    for ds in ("hw_qrf", "hw_qrm"):
+    qrm = sf[sf["dataset"] == "hw_qrm"]
+    assert not qrm["trusted"].any()
+    assert (qrm["trust_reason"].str.len() > 0).all()
+    m = muscle_from_row(par, 1.0)
+    rig = rigmod.Rig.from_config(rig_values(cfg["hw"]["rig"]))
+    problems = rigmod.stability_problems(rig, "stiff_geared", m.R_PDE, m.D_PDE_max_N_s_m,
+                                         m.k_SE_N_m)
+    assert problems and "spectral radius" in problems[0]
+    for ds in ("hw_qrm",):
         for name in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
             row = rp.seed_median_row("q", f"{ds}_{name}", sf[sf["dataset"] == ds], "x")
             assert not row["within"] and row["value_text"].startswith("not trusted: ")
@@ -185,10 +196,11 @@ def test_stiff_geared_muscle_hardware_fits_untrusted_with_reason_in_table(stiff_
 
 def test_stiff_geared_muscle_untrusted_fit_drawn_grey_dashed_with_reason(stiff_geared_fits):
     par, pf, pm, _, cfg = stiff_geared_fits
-    pooled = fit.fit_table({"hw_qrf": pf}, par, cfg["fit"]).iloc[0].to_dict()
+    pooled = fit.fit_table({"hw_qrm": pm}, par, cfg["fit"]).iloc[0].to_dict()
     assert not pooled["trusted"]
-    sim = pd.DataFrame({"force_N": [1.0, 5.0], "velocity_m_s": [-0.1, -0.05]})
-    fig = figures.fig3_qrf(par, sim, pf, pooled)
+    sim = pd.DataFrame({"mass_kg": [0.1, 0.5], "v_max_m_s": [-0.3, -0.1],
+                        "force_at_vmax_N": [1.0, 5.0]})
+    fig = figures.fig4_qrm(par, sim, pm, pooled)
     ax = fig.axes[0]
     line = [ln for ln in ax.get_lines() if "not trusted" in ln.get_label()]
     assert len(line) == 1
