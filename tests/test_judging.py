@@ -192,9 +192,10 @@ def test_kinds_and_counts_identities_never_counted():
     # Fig. 5's signatures are no calibration-loss terms (issue 14): predictions, counted
     fig5 = t[t["quantity"].str.contains("two velocity maxima|step")]
     assert len(fig5) == 2 and (fig5["kind"] == "reproduction").all()
-    assert fig5["note"].str.startswith("prediction").all() and not fig5["calibration_target"].any()
+    assert (fig5["role"] == "prediction").all() and not fig5["calibration_target"].any()
     hw_fit = t[t["quantity"].str.contains("of Eq. 7")]
     assert len(hw_fit) == 6 and hw_fit["calibration_target"].all()
+    assert (hw_fit["role"] == "target").all()
     rep = t[t["kind"] == "reproduction"]
     line = report_format.count_line(t)
     assert line.startswith(f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**")
@@ -252,9 +253,11 @@ def test_convergence_prediction_row_against_each_seeds_qrf_fit():
         assert bool(row["within"]) is inside and row["note"].startswith("prediction")
 
 
-def test_row_kind_must_be_known():
+def test_row_kind_and_role_must_be_known():
     with pytest.raises(ValueError, match="kind"):
         rp._row("x", 0, 0, 0, 1, "", "", kind="reproductions")
+    with pytest.raises(ValueError, match="role"):
+        rp._row("x", 0, 0, 0, 1, "", "", role="predicted")
 
 
 # --- calibration loss, within, rank ------------------------------------------------------------

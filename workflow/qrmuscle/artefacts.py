@@ -42,7 +42,7 @@ SCHEMA_VERSIONS = {
     "rig_ablation": 1,
     "fits": 1,
     "seed_fits": 1,
-    "reproduction": 4,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note; 4: calibration_target
+    "reproduction": 4,  # 2: paper_muscle column; 3: kind, n_seeds, fraction_within, note; 4: calibration_target, role
     "figure": 1,
     "manifest": 1,
     "table_markdown": 1,

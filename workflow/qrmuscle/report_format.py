@@ -20,22 +20,11 @@ def count_line(table) -> str:
     line = (f"**{int(rep['within'].sum())} of {len(rep)} reproductions within**; "
             f"{int((table['kind'] == 'identity').sum())} identities reported apart (never "
             "counted).")
-    if "calibration_target" in rep:
-        tgt = rep[rep["calibration_target"]]
-        pred = rep[_is_prediction(rep)]
+    if "role" in rep:
+        tgt, pred = rep[rep["role"] == "target"], rep[rep["role"] == "prediction"]
         line += (f" Hardware: {int(tgt['within'].sum())} of {len(tgt)} calibration targets "
                  f"and {int(pred['within'].sum())} of {len(pred)} predictions within.")
     return line
-
-
-def _is_prediction(table):
-    return table["note"].astype(str).str.startswith("prediction")
-
-
-def _role(r) -> str:
-    if getattr(r, "calibration_target", False):
-        return "target"
-    return "prediction" if str(r.note).startswith("prediction") else ""
 
 
 def _note(r) -> str:
@@ -78,7 +67,7 @@ def markdown_body(table) -> str:
             if _note(r):
                 within += f" ({_note(r)})"
             out.append(f"| {r.quantity} | {r.paper_text} | {r.value_text} | {r.tolerance} | "
-                       f"{within} | {_seeds_cell(r)} | {_role(r)} |")
+                       f"{within} | {_seeds_cell(r)} | {getattr(r, 'role', '')} |")
         out.append("")
     out += [ROLE_FOOTNOTE, ""]
     return "\n".join(out)

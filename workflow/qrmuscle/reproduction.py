@@ -3,7 +3,7 @@
 Each row has a ``kind``: ``reproduction`` (the pipeline could have produced another number, so
 "within" says the paper is reproduced) or ``identity`` (holds by construction: it checks the
 implementation, is reported, and never counts as a reproduction).  Among the hardware
-reproductions, ``calibration_target`` marks the numbers the rig's calibration aimed at (on
+reproductions, ``role`` ("target"; ``calibration_target`` True) marks the numbers the rig's calibration aimed at (on
 its own seeds); the others (Fig. 5's signatures, the convergence points) are predictions.
 Hardware rows are judged on the report seeds (``hw.seeds``, disjoint from the calibration's):
 the value is the median over the seeds whose fit is trusted, ``n_seeds`` counts those seeds,
@@ -21,6 +21,8 @@ from .report_format import number_text
 from .theory import PAPER_MUSCLE, G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
 
 KINDS = ("reproduction", "identity")
+# hardware reproductions: "target" (a calibration target) or "prediction" (not one); else ""
+ROLES = ("", "target", "prediction")
 TARGET_NOTE = ("calibration target: the rig's unknown values were searched on "
                "calibration.seeds (config hw.rig: each value's source), judged here on the "
                "report seeds")
@@ -42,9 +44,11 @@ def in_band(value, lower, upper, lower_open=False, upper_open=False):
 
 def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=None,
          kind="reproduction", note="", lower_open=False, value_text=None, n_seeds=1,
-         fraction_within=None, n_seeds_untrusted=0, calibration_target=False):
+         fraction_within=None, n_seeds_untrusted=0, role=""):
     if kind not in KINDS:
         raise ValueError(f"kind {kind!r} is not one of {KINDS}")
+    if role not in ROLES:
+        raise ValueError(f"role {role!r} is not one of {ROLES}")
     ok = bool(in_band(value, lower, upper, lower_open))
     return {
         "quantity": quantity,
@@ -62,7 +66,8 @@ def _row(quantity, paper, value, lower, upper, tolerance, source, paper_text=Non
         "n_seeds": int(n_seeds),
         "n_seeds_untrusted": int(n_seeds_untrusted),
         "fraction_within": float(ok) if fraction_within is None else float(fraction_within),
-        "calibration_target": bool(calibration_target),
+        "calibration_target": role == "target",
+        "role": role,
         "source": source,
     }
 
@@ -96,7 +101,7 @@ def seed_median_row(quantity, name, per_seed, source):
                     value_text="not trusted: " + " | ".join(reasons), n_seeds=0,
                     fraction_within=0.0, n_seeds_untrusted=n_all,
                     note=f"{TARGET_NOTE}; no trusted fit among {n_all} seeds",
-                    calibration_target=True)
+                    role="target")
     med = float(np.median(vals[trusted]))
     note = TARGET_NOTE
     if n_ok < n_all:
@@ -105,7 +110,7 @@ def seed_median_row(quantity, name, per_seed, source):
             f"seed {int(s)}: {r}" for s, r in zip(bad["seed"], bad["trust_reason"]))
     return _row(quantity, target, med, lo, hi, tol, source, n_seeds=n_ok,
                 fraction_within=frac, n_seeds_untrusted=n_all - n_ok, note=note,
-                calibration_target=True)
+                role="target")
 
 
 def qrf_row(qrf_check):
@@ -184,21 +189,27 @@ def _per_seed(points):
     return points.groupby("seed", sort=True) if "seed" in points else [(None, points)]
 
 
+def _isometric_per_seed(hw_qrf, hw_qrm) -> dict:
+    """{seed (None without a seed column): median over the runs of both sweeps of the
+    isometric force before release}."""
+    cols = ["force_isometric_N", *(["seed"] if "seed" in hw_qrf and "seed" in hw_qrm else [])]
+    both = pd.concat([hw_qrf[cols], hw_qrm[cols]])
+    return {s: float(np.median(g["force_isometric_N"])) for s, g in _per_seed(both)}
+
+
 def isometric_rows(hw_qrf, hw_qrm):
     """The isometric force before release (Fig. 5, Sect. 3: F_CE = F_AE,max = 13.39 N at the
     start of every run): per report seed the median over the runs of both sweeps, the row's
     value the median over seeds.  A calibration target, judged on the report seeds."""
     if "force_isometric_N" not in hw_qrm or "force_isometric_N" not in hw_qrf:
         return []
-    cols = ["force_isometric_N", *(["seed"] if "seed" in hw_qrf and "seed" in hw_qrm else [])]
-    both = pd.concat([hw_qrf[cols], hw_qrm[cols]])
-    per = np.array([float(np.median(g["force_isometric_N"])) for _, g in _per_seed(both)])
+    per = np.array(list(_isometric_per_seed(hw_qrf, hw_qrm).values()))
     target, lo, hi = TARGETS["hw_isometric_force_N"]
     return [_row("hardware isometric force before release (median over runs) [N]", target,
                  float(np.median(per)), lo, hi, "+-2 %", "hw/qrf_points.parquet, "
                  "hw/qrm_points.parquet", "F_AE,max = 13.39", note=TARGET_NOTE,
                  n_seeds=len(per), fraction_within=float(np.mean(in_band(per, lo, hi))),
-                 calibration_target=True)]
+                 role="target")]
 
 
 def convergence_rows(hw_qrm, seed_fits, F_max_N):
@@ -217,7 +228,7 @@ def convergence_rows(hw_qrm, seed_fits, F_max_N):
                  "relative velocity deviation", 0.0, float(np.median(dev)), 0.0,
                  CONVERGENCE_CLOSE, f"<= {CONVERGENCE_CLOSE:g} ('lie close on')",
                  "hw/qrm_points.parquet, hw/seed_fits.parquet", "close to the QR_F relation",
-                 note=PREDICTION_NOTE, n_seeds=dev.size,
+                 note=PREDICTION_NOTE, role="prediction", n_seeds=dev.size,
                  fraction_within=float(np.mean(in_band(dev, 0.0, CONVERGENCE_CLOSE))))]
 
 
@@ -233,11 +244,11 @@ def fig5_rows(hw_qrm):
     return [
         _row("hardware QR_M: fraction of masses with two velocity maxima", 1.0,
              float(np.median(two)), 1e-9, 1.0, "> 0 ('for some masses')",
-             "hw/qrm_points.parquet", "some masses", note=PREDICTION_NOTE,
+             "hw/qrm_points.parquet", "some masses", note=PREDICTION_NOTE, role="prediction",
              n_seeds=n, fraction_within=float(np.mean(in_band(two, 1e-9, 1.0)))),
         _row("hardware QR_M: second maximum becomes the absolute one (step), fraction of seeds",
              1.0, float(np.mean(step)), 0.5, 1.0, "in at least half of the seeds",
-             "hw/qrm_points.parquet", "present", note=PREDICTION_NOTE,
+             "hw/qrm_points.parquet", "present", note=PREDICTION_NOTE, role="prediction",
              n_seeds=n, fraction_within=float(np.mean(step))),
     ]
 
@@ -280,8 +291,8 @@ def seed_isometric_N(hw_qrf, hw_qrm, seeds) -> dict:
     sweeps (as ``isometric_rows``), for ``report_format.seed_table_markdown``."""
     if "force_isometric_N" not in hw_qrf or "force_isometric_N" not in hw_qrm:
         return {}
-    both = pd.concat([hw_qrf[["seed", "force_isometric_N"]], hw_qrm[["seed", "force_isometric_N"]]])
-    return {s: float(np.median(both.loc[both["seed"] == s, "force_isometric_N"])) for s in seeds}
+    per = _isometric_per_seed(hw_qrf, hw_qrm)
+    return {s: per[s] for s in seeds}
 
 
 def seed_oscillations(hw_qrm, seeds) -> dict:
