@@ -132,7 +132,8 @@ def evaluate(muscle, geometry, rig, forces_N, masses_kg, qrf_repeats, qrm_repeat
     pm = extract_recordings.recordings_qrm_points(pd.DataFrame(rec_m), filt, conv_window_s)
     # as the pipeline's fits (fit_hyperbolas): a negative force is no tension, left out of the
     # fits (the shipped stage-3 and stage-4 searches still fitted them, docs/calibration.md)
-    fit_f, fit_m = pf[pf["force_N"] >= 0.0], pm[pm["force_at_vmax_N"] >= 0.0]
+    fit_f = pf[~rigmod.negative_tension(pf["force_N"])]
+    fit_m = pm[~rigmod.negative_tension(pm["force_at_vmax_N"])]
     par = {"F_max_N": muscle.F_max_N, "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m,
            "R_PDE": muscle.R_PDE}
     fits = fit.fit_table({"hw_qrf": fit_f, "hw_qrm": fit_m}, par, fit_cfg).set_index("dataset")
@@ -250,7 +251,7 @@ def jacobian(ev, stage, u0, r0, step=0.05):
     return np.column_stack([(r - r0) / h for r, h in zip(rs, steps)])
 
 
-def search(base, ctx, names, n_iterations=12, seed=0, workers=2, log=print, step=0.05,
+def search(base, ctx, names, n_iterations=12, workers=2, log=print, step=0.05,
            max_minutes=None):
     """Levenberg-Marquardt in the unit box of the bounds: per iteration a forward-difference
     Jacobian (one evaluation per value, in parallel) and two damped steps tried side by side;
@@ -264,9 +265,7 @@ def search(base, ctx, names, n_iterations=12, seed=0, workers=2, log=print, step
     import time
     from concurrent.futures import ProcessPoolExecutor
 
-    t0 = time.monotonic()
-
-    del seed  # deterministic: the emulator's noise comes from ctx["seed"]
+    t0 = time.monotonic()  # deterministic otherwise: the emulator's noise is ctx["seed"]'s
     with ProcessPoolExecutor(max_workers=workers) as pool:
         ev = _Evaluator(base, ctx, names, pool, log)
         u = to_unit({n: base[n] for n in names}, names)

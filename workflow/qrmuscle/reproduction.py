@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .calibrate import TARGETS, convergence_deviation, oscillation_metrics
+from .calibrate import TARGETS, convergence_deviation, isometric_force_N, oscillation_metrics
 from .report_format import number_text
 from .theory import PAPER_MUSCLE, G_M_S2, hyperbola_velocity_m_s, spring_mass_vmax_m_s
 
@@ -192,9 +192,10 @@ def _per_seed(points):
 def _isometric_per_seed(hw_qrf, hw_qrm) -> dict:
     """{seed (None without a seed column): median over the runs of both sweeps of the
     isometric force before release}."""
-    cols = ["force_isometric_N", *(["seed"] if "seed" in hw_qrf and "seed" in hw_qrm else [])]
-    both = pd.concat([hw_qrf[cols], hw_qrm[cols]])
-    return {s: float(np.median(g["force_isometric_N"])) for s, g in _per_seed(both)}
+    if "seed" not in hw_qrf or "seed" not in hw_qrm:
+        return {None: isometric_force_N(hw_qrf, hw_qrm)}
+    return {s: isometric_force_N(g, hw_qrm[hw_qrm["seed"] == s])
+            for s, g in hw_qrf.groupby("seed", sort=True)}
 
 
 def isometric_rows(hw_qrf, hw_qrm):

@@ -669,12 +669,18 @@ def saturation_per_run(recordings):
     return out
 
 
+def negative_tension(force_N):
+    """Where a measured force is below zero: never a tension (SPEC section 1), so no
+    operating point; the pipeline's and the calibration's fits leave these out."""
+    return np.asarray(force_N, dtype=float) < 0.0
+
+
 def flag_points(points, recordings, force_column):
     """The hardware points with the saturation counts of their runs and a
-    ``negative_tension`` flag (a force below zero is never a tension; SPEC section 1)."""
+    ``negative_tension`` flag."""
     sat = saturation_per_run(recordings)
     out = points.join(sat, on="run_id")
-    out["negative_tension"] = out[force_column].to_numpy() < 0.0
+    out["negative_tension"] = negative_tension(out[force_column])
     return out
 
 

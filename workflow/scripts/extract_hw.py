@@ -6,7 +6,7 @@ from qrmuscle.extract_recordings import (
     recordings_qrf_points,
     recordings_qrm_points,
 )
-from qrmuscle.rig import flag_points
+from qrmuscle.rig import flag_points, negative_tension
 from qrmuscle.smk import prov, setup, snakemake_or_mock
 from qrmuscle.theory import hyperbola_residual
 
@@ -26,7 +26,7 @@ else:
     kap = recordings_kappa_points(rec, params.extract, params.kappa_targets,
                                   params.kappa_min_speed_m_s,
                                   where=f"{m}: hw QR_M")
-    kap["negative_tension"] = kap["force_N"].to_numpy() < 0.0
+    kap["negative_tension"] = negative_tension(kap["force_N"])
     par = read_parquet(snakemake.input.parameters).iloc[0]
     # scatter of the rig's iso-points about the hyperbola Eq. 7 predicts for their kappa_v
     kap["hyperbola_residual"] = hyperbola_residual(
