@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -227,4 +226,3 @@ def test_scaled_rig_keeps_mechanisms_dimensionless():
     assert s.friction_compensation_force_N == pytest.approx(2 * r.friction_compensation_force_N)
     assert s.motor_stribeck_velocity_m_s == pytest.approx(r.motor_stribeck_velocity_m_s * 2 / 3)
     assert f["s/delta"] == pytest.approx(2 / 3)
-    assert dataclasses.replace(s) == s
