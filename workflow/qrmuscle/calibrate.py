@@ -72,7 +72,8 @@ BOUNDS = {
 # the values the second-pass search moves: those that moved a target by >= 0.1 band
 # half-widths per 10 % of their range at the first search's result (stage 3's sensitivity,
 # docs/calibration/sensitivity_stage3.csv), and the standstill compensation added after it; the
-# others stay at stage 3's values (docs/calibration.md, "what determines what")
+# others stay at their configured values: stage 3's, or their sources' where stage 3 left them
+# at a bound while they moved no target (docs/calibration.md, "The second-pass search")
 SEARCHED = ("carriage_mass_kg", "carriage_coulomb_N", "wire_stiffness_N_m",
             "wire_damping_N_s_m", "wheel_mass_kg", "friction_variation",
             "friction_compensation_fraction", "friction_compensation_standstill_fraction",
