@@ -22,6 +22,7 @@ include: "workflow/rules/fit.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/external.smk"
+include: "workflow/rules/lever.smk"
 include: "workflow/rules/beyond.smk"
 include: "workflow/rules/benchmark.smk"
 

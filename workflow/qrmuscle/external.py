@@ -31,7 +31,7 @@ import yaml
 from .theory import G_M_S2
 
 EXTERNAL_DIR = "data/external"  # relative to the working directory, like every pipeline path
-KINDS = ("fv_trajectories", "recordings")
+KINDS = ("fv_trajectories", "recordings", "lever")
 VELOCITY_SIGNS = ("shortening_negative", "shortening_positive")
 COLUMNS = {  # contract column names per kind: (required, optional)
     "fv_trajectories": (("velocity_m_s", "force_N"), ("time_s",)),
@@ -354,6 +354,10 @@ def load_dataset(folder) -> Dataset:
         meta = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         _fail(name, "dataset.yaml", f"is not valid YAML: {e}")
+    if isinstance(meta, dict) and meta.get("kind") == "lever":  # SPEC section 7
+        from .lever import load_lever
+
+        return load_lever(folder, meta)
     m = _check_meta(name, meta)
     runs = tuple(Run(f, ln, x, _read_run(name, folder, f, m)) for f, ln, x in m.pop("runs"))
     return Dataset(name=name, folder=folder, runs=runs, **m)
@@ -490,6 +494,8 @@ def targets(datasets: dict, results="results/external") -> list[str]:
     """The default-run artefacts of every dataset (the kappa_v ones where ``has_kappa``)."""
     out = []
     for name in sorted(datasets):
+        if datasets[name].kind == "lever":
+            continue  # lever datasets have their own rule (lever.smk)
         r = f"{results}/{name}"
         out += [f"{r}/points.parquet", f"{r}/fits.parquet", f"{r}/fv.png"]
         if datasets[name].has_kappa:

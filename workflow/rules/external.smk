@@ -7,11 +7,12 @@ from qrmuscle import external as _external  # noqa: E402
 from qrmuscle import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
-EXTERNAL_STRUCTURE = [n for n in sorted(EXTERNAL) if EXTERNAL[n].structure]
+_QR = [n for n in sorted(EXTERNAL) if EXTERNAL[n].kind != "lever"]  # lever: lever.smk
+EXTERNAL_STRUCTURE = [n for n in _QR if EXTERNAL[n].structure]
 for _n in EXTERNAL_STRUCTURE:  # data too short for the structure fit: refused here too
     _structure.check_dataset(EXTERNAL[_n])
-EXTERNAL_KAPPA = [n for n in sorted(EXTERNAL) if EXTERNAL[n].has_kappa]
-EXTERNAL_PLAIN = [n for n in sorted(EXTERNAL) if not EXTERNAL[n].has_kappa]
+EXTERNAL_KAPPA = [n for n in _QR if EXTERNAL[n].has_kappa]
+EXTERNAL_PLAIN = [n for n in _QR if not EXTERNAL[n].has_kappa]
 EXTERNAL_PARAMS = dict(
     extract=config["extract"],
     t_eval_s=config["qrf"]["t_eval_s"],

@@ -1,0 +1,135 @@
+"""Figures of a lever dataset: data and model per protocol, classic beside structure
+estimates, kappa_v of the steps (``lever_figure``); every predicted run's measured and
+predicted force, the worst marked, and the per-trial errors beside the peer's
+(``predictions_figure``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _trial_panel(ax, run, F_model, title, colour="C3"):
+    a, b = run.window
+    pad = int(round(0.1 / run.dt_s))
+    lo, hi = max(a - pad, 0), min(b + pad, run.t_s.size)
+    t = run.t_s[lo:hi]
+    ax.plot(t, run.F_N[lo:hi], color="0.2", lw=1.0, label="measured")
+    ax.plot(t, F_model[lo:hi], color=colour, lw=1.0, ls="--", label="model")
+    ax.axvspan(run.t_s[a], run.t_s[b - 1], color="0.92", zorder=0)
+    ax.set_title(title, fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
+def lever_figure(ds, out):
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(13, 8.5), layout="constrained")
+    gs = fig.add_gridspec(3, 4)
+    F_model = out["curves"]["structure"]
+    pred = out["predictions"]
+    ours = pred[pred["source"] == "structure"].reset_index(drop=True)
+    index = {r.file: j for j, r in enumerate(ds.runs)}
+    for col, prot in enumerate(("quick_release", "step_ramp", "isometric")):
+        runs = [r for r in ds.runs if r.protocol == prot and r.fit]
+        picks = [runs[0], runs[len(runs) // 2], runs[-1]] if len(runs) >= 3 else runs
+        for row, r in enumerate(picks[:3]):
+            ax = fig.add_subplot(gs[row, col])
+            j = index[r.file]
+            e = float(ours.loc[j, "rmse_pct_Fmax"])
+            _trial_panel(ax, r, F_model[0, j], f"{prot} {r.file.split('.')[0]}: RMSE {e:.1f} % "
+                         f"of F_max")
+            if row == 2:
+                ax.set_xlabel("time (s)", fontsize=8)
+            if col == 0:
+                ax.set_ylabel("force (N)", fontsize=8)
+            if row == 0 and col == 0:
+                ax.legend(fontsize=7, loc="lower center")
+    # estimates: structure (with CI) and classic beside the references
+    ax = fig.add_subplot(gs[0:2, 3])
+    comp = out["comparison"]
+    refs = [e["source"] for e in ds.reference]
+    truth = "true parameters" if "true parameters" in refs else None
+    base = comp[truth] if truth else comp["structure"]
+    y = np.arange(len(comp))
+    ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.errorbar(100 * (comp["structure"] / base - 1), y + 0.2,
+                xerr=[100 * (comp["structure"] - comp["ci_low"]) / base,
+                      100 * (comp["ci_high"] - comp["structure"]) / base],
+                fmt="o", color="C3", ms=5, label="structure (95 % CI)")
+    ax.plot(100 * (comp["classic"] / base - 1), y, "s", color="C0", ms=5,
+            label="classic (traditional)")
+    marks = ["^", "v", "D"]
+    for i, s in enumerate(r for r in refs if r != truth):
+        ax.plot(100 * (comp[s] / base - 1), y - 0.2 - 0.1 * i, marks[i % 3], color=f"C{i + 4}",
+                ms=5, label=s.replace("Reuvers & Kistemaker 2025, ", "peer, "))
+    ax.set_yticks(y, [p.replace("_", " ") for p in comp["parameter"]], fontsize=8)
+    ax.set_xlabel(f"% difference from {'the truth' if truth else 'the structure estimate'}",
+                  fontsize=8)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("estimates", fontsize=9)
+    # kappa_v of the steps
+    ax = fig.add_subplot(gs[2, 3])
+    k = out["kappa_steps"]
+    ks = out["kappa_summary"].iloc[0]
+    ax.plot(k["F_pre_N"], k["kappa_v"], "o", color="C2", ms=4)
+    ax.axhline(ks["classic_over_structure"], color="C0", ls=":",
+               label=f"classic / structure stiffness {ks['classic_over_structure']:.3f}")
+    ax.axhline(ks["kappa_v_weighted"], color="C2", ls="--",
+               label=f"weighted kappa_v {ks['kappa_v_weighted']:.3f}")
+    ax.set_xlabel("force before the step (N)", fontsize=8)
+    ax.set_ylabel("kappa_v of the step (SE share)", fontsize=8)
+    ax.legend(fontsize=6.5, loc="lower right")
+    ax.tick_params(labelsize=7)
+    fig.suptitle(f"{ds.name}: lever trials, measured and fitted (grey: error window)",
+                 fontsize=10)
+    return fig
+
+
+def predictions_figure(ds, out, protocol="free", peer_source=None):
+    """Every run of ``protocol`` (the unseen stretch-shortening cycles by default): measured
+    (black) and predicted (red) force, the peer's prediction (blue) where its parameters are
+    given, the worst trial framed; and the per-trial errors, ours against the peer's."""
+    import matplotlib.pyplot as plt
+
+    runs = [(j, r) for j, r in enumerate(ds.runs) if r.protocol == protocol]
+    if not runs:
+        return None
+    pred = out["predictions"]
+    ours = pred[pred["source"] == "structure"].reset_index(drop=True)
+    peer = pred[pred["source"] == peer_source].reset_index(drop=True) if peer_source else None
+    n = len(runs)
+    ncol = 9
+    nrow = int(np.ceil(n / ncol)) + 1
+    fig = plt.figure(figsize=(18, 2.0 * nrow + 1), layout="constrained")
+    gs = fig.add_gridspec(nrow, ncol)
+    errs = np.array([ours.loc[j, "rmse_pct_Fmax"] for j, _ in runs])
+    worst = int(np.argmax(errs))
+    for i, (j, r) in enumerate(runs):
+        ax = fig.add_subplot(gs[i // ncol, i % ncol])
+        a, b = r.window
+        t = r.t_s[a:b]
+        ax.plot(t, r.F_N[a:b], color="0.2", lw=0.7)
+        if peer is not None:
+            ax.plot(t, out["curves"][peer_source][0, j, a:b], color="C0", lw=0.6)
+        ax.plot(t, out["curves"]["structure"][0, j, a:b], color="C3", lw=0.7)
+        ax.set_title(f"{r.file.split('_OR')[0].replace(ds.name.split('_')[-1] + '_', '')}: "
+                     f"{errs[i]:.1f} %", fontsize=6.5)
+        ax.tick_params(labelsize=5)
+        if i == worst:
+            for s in ax.spines.values():
+                s.set_color("C3")
+                s.set_linewidth(2)
+    ax = fig.add_subplot(gs[nrow - 1, :])
+    x = np.arange(n)
+    ax.bar(x - 0.2, errs, 0.4, color="C3", label=f"this model: mean {errs.mean():.2f} %")
+    if peer is not None:
+        pe = np.array([peer.loc[j, "rmse_pct_Fmax"] for j, _ in runs])
+        ax.bar(x + 0.2, pe, 0.4, color="C0",
+               label=f"{peer_source} (its parameters, same windows): mean {pe.mean():.2f} %")
+    ax.set_xticks(x, [r.file.split("_OR")[0][-6:] for _, r in runs], rotation=90, fontsize=5)
+    ax.set_ylabel("RMSE (% of F_max)", fontsize=8)
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{ds.name}: {n} {protocol} runs never fitted, predicted from the structure "
+                 f"fitted on the others (black measured, red predicted, blue peer; worst "
+                 f"framed red; force in N against time in s)", fontsize=9)
+    return fig

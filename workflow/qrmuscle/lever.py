@@ -1,0 +1,387 @@
+"""Lever recordings (SPEC section 7): length-controlled experiments of real muscles.
+
+A ``kind: lever`` dataset is a folder ``data/external/<dataset>/`` with a ``dataset.yaml``
+naming the columns time_s, length_m (the MTC length the lever imposes), force_N and stim
+(on where > ``stim_threshold``), and runs with a ``protocol``: ``quick_release`` (a length
+step during a tetanus), ``step_ramp`` (a step, then constant-velocity shortening),
+``isometric`` (a tetanus at constant length) or ``free`` (any other course, e.g. a
+stretch-shortening cycle); ``fit: false`` runs are predicted, never fitted.
+
+``load_lever`` validates everything at parse time and raises ``external.ExternalDataError``
+naming dataset, file, column (or key) and row: a missing column, a NaN, a time that does not
+increase or is not uniform, no stimulation, a saturated force channel, a trial shorter than
+its protocol's window, a length course that does not look like its protocol.
+
+Stimulation: a real stimulator writes a pulse train; the tetanus is found from it as the
+peer toolbox does (Reuvers & Kistemaker 2025, mp-estimator ``get_stim``): pulses are where
+stim > threshold, a new train starts where the gap between pulses exceeds the median pulse
+width, a train is on from its first pulse's rising edge to its last pulse's falling edge.
+The error windows are the peer's: quick release and step-ramp from the first train's onset
+to its offset, isometric to offset + 0.1 s, free from the first onset to the last offset.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .lever_model import CHOICES, Options
+
+PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
+COLUMNS = ("time_s", "length_m", "force_N", "stim")
+REQUIRED_KEYS = ("description", "source", "kind", "columns", "stim_threshold", "runs")
+OPTIONAL_KEYS = ("model", "reference", "delimiter", "license", "fixed", "compare_models")
+REFERENCE_QUANTITIES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m")
+ISOMETRIC_TAIL_S = 0.1  # the isometric window ends 0.1 s after the stimulation (the peer's)
+PRE_ONSET_S = 0.05  # fitted runs are simulated from 50 ms before onset (passive state)
+ISOMETRIC_MAX = 0.01  # isometric: the lever moves by less than 1 % of L
+STEP_MIN = 0.0025  # a quick release / step-ramp shortens by more than 0.25 % of L
+STEP_TIME_S = 0.02  # a quick release takes at least half its shortening within 20 ms
+SATURATION_S = 0.005  # force at its maximum value for 5 ms (and 10 samples): saturated
+SAMPLING_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class LeverRun:
+    file: str
+    protocol: str
+    fit: bool
+    t_s: np.ndarray
+    L_m: np.ndarray
+    F_N: np.ndarray
+    stim: np.ndarray  # the recorded signal
+    trains: tuple  # ((t_on, t_off), ...) in s
+    window: tuple  # (i_start, i_stop): the error window, stop exclusive (the peer's)
+
+    @property
+    def dt_s(self) -> float:
+        return float(np.median(np.diff(self.t_s)))
+
+    def u(self) -> np.ndarray:
+        """Stimulation 0/1 per sample: 1 where t_on <= t < t_off of a train."""
+        u = np.zeros(self.t_s.size)
+        for on, off in self.trains:
+            u[(self.t_s >= on) & (self.t_s < off)] = 1.0
+        return u
+
+
+@dataclass(frozen=True)
+class LeverDataset:
+    name: str
+    folder: Path
+    description: str
+    source: str
+    kind: str
+    columns: dict
+    stim_threshold: float
+    runs: tuple
+    options: Options
+    fixed: dict = field(default_factory=dict)
+    reference: tuple = ()
+    compare_models: tuple = ()
+
+    structure = True
+    has_kappa = False
+
+    def files(self) -> list[Path]:
+        return [self.folder / "dataset.yaml", *(self.folder / r.file for r in self.runs)]
+
+    def fitted(self) -> list:
+        return [r for r in self.runs if r.fit]
+
+
+def _err(name, file, what, key=None, column=None, row=None):
+    from .external import _fail
+
+    _fail(name, file, what, column=column, row=row, key=key)
+
+
+def stim_trains(t_s, on_mask):
+    """Trains of pulses ((t_on, t_off), ...): a new train where a gap exceeds the median
+    pulse width; t_off at the last pulse's falling edge (the first sample back below)."""
+    b = np.asarray(on_mask, dtype=np.int8)
+    d = np.diff(np.concatenate([[0], b, [0]]))
+    starts = np.nonzero(d == 1)[0]
+    stops = np.nonzero(d == -1)[0]  # index of the first sample back below (may be == n)
+    if starts.size == 0:
+        return ()
+    width = float(np.median(stops - starts))
+    trains, first = [], 0
+    for i in range(1, starts.size):
+        if starts[i] - stops[i - 1] > width:
+            trains.append((first, i - 1))
+            first = i
+    trains.append((first, starts.size - 1))
+    n = t_s.size
+    dt = float(np.median(np.diff(t_s)))
+    out = []
+    for a, b_ in trains:
+        stop = stops[b_]
+        t_off = float(t_s[stop]) if stop < n else float(t_s[-1] + dt)
+        out.append((float(t_s[starts[a]]), t_off))
+    return tuple(out)
+
+
+def error_window(t_s, protocol, trains):
+    """(i_start, i_stop) of the peer's error window (stop exclusive), or None if the run is
+    too short for it."""
+    on = trains[0][0]
+    if protocol == "free":
+        end = trains[-1][1]
+    elif protocol == "isometric":
+        end = trains[0][1] + ISOMETRIC_TAIL_S
+    else:
+        end = trains[0][1]
+    if end > t_s[-1] + 1e-9:
+        return None
+    return int(np.argmin(np.abs(t_s - on))), int(np.argmin(np.abs(t_s - end)))
+
+
+def _read_table(name, folder, file, delim):
+    path = folder / file
+    if not path.is_file():
+        _err(name, file, f"run file does not exist (looked for {path})")
+    try:
+        raw = path.read_bytes()
+        if file.endswith(".gz"):
+            raw = gzip.decompress(raw)
+        return pd.read_csv(io.BytesIO(raw), sep=delim, skipinitialspace=True)
+    except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as e:
+        _err(name, file, f"cannot read the file: {e}")
+
+
+def _check_protocol(name, file, protocol, t, L, i0, i1):
+    """The length course over the error window looks like the protocol's name."""
+    seg = L[i0:i1]
+    L_ref = float(np.median(seg))
+    dev = np.abs(seg - seg[0])
+    short = seg[0] - seg.min()
+    net = seg[0] - float(np.mean(seg[-max(1, seg.size // 20):]))  # shortening at the end
+    if protocol == "isometric":
+        if abs(net) > 0.5 * STEP_MIN * L_ref or dev.max() > ISOMETRIC_MAX * L_ref:
+            j = i0 + int(np.argmax(dev))
+            _err(name, file, f"protocol isometric, but the length ends {net * 1e3:.3g} mm "
+                 f"shorter than at the stimulation's onset (at most {0.5 * STEP_MIN:.2%} of "
+                 f"{L_ref * 1e3:.4g} mm) or moves by {dev.max() * 1e3:.3g} mm (at most "
+                 f"{ISOMETRIC_MAX:.1%}; a lever yields a little under force)",
+                 column="length_m", row=j + 1)
+    elif protocol in ("quick_release", "step_ramp"):
+        if net <= STEP_MIN * L_ref:
+            _err(name, file, f"protocol {protocol}, but the length shortens by only "
+                 f"{net * 1e3:.3g} mm (at most {STEP_MIN:.2%} of {L_ref * 1e3:.4g} mm) "
+                 f"over the stimulation: no length step", column="length_m", row=i0 + 1)
+        # a step is fast: most of the shortening happens within STEP_TIME_S
+        n = max(1, int(round(STEP_TIME_S / float(np.median(np.diff(t))))))
+        fast = float(np.max(seg[:-n] - seg[n:])) if seg.size > n else short
+        k = i0 + int(np.argmax(seg[:-n] - seg[n:])) if seg.size > n else i0
+        if protocol == "quick_release" and fast < 0.5 * short:
+            _err(name, file, f"protocol quick_release, but only {fast * 1e3:.3g} mm of its "
+                 f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms: a "
+                 f"ramp, not a step (protocol step_ramp?)", column="length_m", row=k + 1)
+        if protocol == "step_ramp" and fast >= 0.5 * short:
+            _err(name, file, f"protocol step_ramp, but {fast * 1e3:.3g} mm of its "
+                 f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms and "
+                 f"the length then stays: a quick release, not a ramp (protocol "
+                 f"quick_release?)", column="length_m", row=k + 1)
+
+
+def _read_run(name, folder, spec, meta):
+    file, protocol = spec["file"], spec["protocol"]
+    df = _read_table(name, folder, file, meta["delimiter"])
+    header = [str(c).strip() for c in df.columns]
+    df.columns = header
+    cols = {}
+    for contract in COLUMNS:
+        col = meta["columns"][contract]
+        label = f"'{col}' ({contract})"
+        if col not in header:
+            _err(name, file, f"missing: the header has {header}", column=label)
+        x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
+        bad = np.nonzero(~np.isfinite(x))[0]
+        if bad.size:
+            _err(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
+                 column=label, row=int(bad[0]) + 1)
+        cols[contract] = x
+    t = cols["time_s"]
+    tl = f"'{meta['columns']['time_s']}' (time_s)"
+    if t.size < 10:
+        _err(name, file, f"{t.size} samples; a lever run needs at least 10", column=tl)
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        r = int(np.nonzero(dt <= 0)[0][0]) + 2
+        _err(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
+             f"{t[r - 2]!r} s", column=tl, row=r)
+    med = float(np.median(dt))
+    off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
+    if off.size:
+        r = int(off[0]) + 2
+        _err(name, file, f"lever runs must be sampled uniformly (the simulation steps on the "
+             f"samples): interval {dt[off[0]]:.6g} s differs from the median {med:.6g} s by "
+             f"more than {SAMPLING_TOLERANCE:.0%}", column=tl, row=r)
+    L, F, s = cols["length_m"], cols["force_N"], cols["stim"]
+    if np.any(L <= 0):
+        r = int(np.nonzero(L <= 0)[0][0]) + 1
+        _err(name, file, f"MTC length {L[r - 1]!r} m must be > 0", column="length_m", row=r)
+    thr = meta["stim_threshold"]
+    trains = stim_trains(t, s > thr)
+    sl = f"'{meta['columns']['stim']}' (stim)"
+    if not trains:
+        _err(name, file, f"no stimulation found: stim never exceeds stim_threshold = {thr} "
+             f"(its maximum is {s.max():.6g})", column=sl)
+    if trains[0][0] <= t[0]:
+        _err(name, file, "the stimulation is already on at the first sample: the passive state "
+             "before it is needed", column=sl, row=1)
+    win = error_window(t, protocol, trains)
+    if win is None or win[1] - win[0] < 10:
+        need = {"isometric": f"the stimulation's offset + {ISOMETRIC_TAIL_S} s",
+                "free": "the last stimulation's offset"}.get(protocol, "the stimulation's offset")
+        _err(name, file, f"the trial ends at t = {t[-1]:.6g} s, before its protocol "
+             f"{protocol}'s window ends ({need})", column=tl, row=t.size)
+    n_sat = max(10, int(round(SATURATION_S / med)))
+    run_len = _longest_run_at(F, F.max())
+    if run_len >= n_sat:
+        r = int(np.argmax(F == F.max())) + 1
+        _err(name, file, f"force saturated: its maximum {F.max():.6g} N repeats for {run_len} "
+             f"consecutive samples (at least {n_sat}, {SATURATION_S * 1e3:g} ms, means a "
+             f"clipped amplifier or converter)", column=f"'{meta['columns']['force_N']}' "
+             f"(force_N)", row=r)
+    if protocol != "free":
+        _check_protocol(name, file, protocol, t, L, *win)
+    return LeverRun(file=file, protocol=protocol, fit=spec["fit"], t_s=t, L_m=L, F_N=F,
+                    stim=s, trains=trains, window=win)
+
+
+def _longest_run_at(x, v):
+    m = np.concatenate([[False], x == v, [False]])
+    d = np.diff(m.astype(np.int8))
+    a, b = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+    return int((b - a).max()) if a.size else 0
+
+
+def _check_meta(name, meta):
+    Y = "dataset.yaml"
+    if not isinstance(meta, dict):
+        _err(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
+    unknown = sorted(set(meta) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
+    if unknown:
+        _err(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} for kind lever (valid: "
+             f"{', '.join(REQUIRED_KEYS + OPTIONAL_KEYS)})", key=f"'{unknown[0]}'")
+    for k in REQUIRED_KEYS:
+        if k not in meta:
+            _err(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
+    for k in ("description", "source"):
+        if not isinstance(meta[k], str) or not meta[k].strip():
+            _err(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
+    cols = meta["columns"]
+    if not isinstance(cols, dict):
+        _err(name, Y, "columns must map contract names to the files' column names",
+             key="'columns'")
+    for k in cols:
+        if k not in COLUMNS:
+            _err(name, Y, f"unknown contract column {k!r} for kind lever (valid: "
+                 f"{', '.join(COLUMNS)})", key=f"'columns.{k}'")
+    for k in COLUMNS:
+        if not isinstance(cols.get(k), str) or not cols[k].strip():
+            _err(name, Y, f"required contract column '{k}' of kind lever is not mapped to a "
+                 f"column name (got {cols.get(k)!r})", key=f"'columns.{k}'")
+    thr = meta["stim_threshold"]
+    if not isinstance(thr, (int, float)) or isinstance(thr, bool) or not math.isfinite(thr):
+        _err(name, Y, f"stim_threshold = {thr!r} is not a finite number", key="'stim_threshold'")
+    delim = meta.get("delimiter", ",")
+    if not isinstance(delim, str) or len(delim) != 1:
+        _err(name, Y, f"delimiter must be one character, got {delim!r}", key="'delimiter'")
+    model = meta.get("model", {}) or {}
+    if not isinstance(model, dict):
+        _err(name, Y, f"model must map choices to values, got {model!r}", key="'model'")
+    for k, v in model.items():
+        if k not in CHOICES:
+            _err(name, Y, f"unknown model choice {k!r} (valid: {', '.join(CHOICES)})",
+                 key=f"'model.{k}'")
+        if v not in CHOICES[k]:
+            _err(name, Y, f"model.{k} = {v!r} is not one of {', '.join(CHOICES[k])}",
+                 key=f"'model.{k}'")
+    options = Options(**model)
+    variants = []
+    for i, v in enumerate(meta.get("compare_models", []) or []):
+        if not isinstance(v, dict) or any(k not in CHOICES or v[k] not in CHOICES[k] for k in v):
+            _err(name, Y, f"each compare_models entry is a mapping of model choices "
+                 f"({', '.join(CHOICES)}) to their values, got {v!r}",
+                 key=f"'compare_models[{i}]'")
+        variants.append(Options(**{**model, **v}))
+    fixed = meta.get("fixed", {}) or {}
+    from .lever_fit import FIXABLE
+
+    for k, v in fixed.items():
+        if k not in FIXABLE:
+            _err(name, Y, f"unknown fixed parameter {k!r} (valid: {', '.join(FIXABLE)})",
+                 key=f"'fixed.{k}'")
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+            _err(name, Y, f"fixed.{k} = {v!r} must be a number > 0", key=f"'fixed.{k}'")
+    runs = meta["runs"]
+    if not isinstance(runs, list) or not runs:
+        _err(name, Y, f"runs must list the runs, got {runs!r}", key="'runs'")
+    specs, seen = [], set()
+    for i, r in enumerate(runs):
+        key = f"'runs[{i}]'"
+        if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
+            _err(name, Y, f"each run needs a file: {{file: ..., protocol: ...}}, got {r!r}",
+                 key=key)
+        extra = sorted(set(r) - {"file", "protocol", "fit"})
+        if extra:
+            _err(name, Y, f"unknown run key(s) {extra} (valid: file, protocol, fit)", key=key)
+        if r.get("protocol") not in PROTOCOLS:
+            _err(name, Y, f"run of file '{r['file']}': protocol {r.get('protocol')!r} is not "
+                 f"one of {', '.join(PROTOCOLS)}", key=key)
+        fit = r.get("fit", True)
+        if not isinstance(fit, bool):
+            _err(name, Y, f"run of file '{r['file']}': fit must be true or false, got {fit!r}",
+                 key=key)
+        if r["file"] in seen:
+            _err(name, Y, f"file '{r['file']}' is listed twice", key=key)
+        seen.add(r["file"])
+        specs.append({"file": r["file"], "protocol": r["protocol"], "fit": fit})
+    fitted = [s for s in specs if s["fit"]]
+    need = {"quick_release", "step_ramp"}
+    have = {s["protocol"] for s in fitted}
+    if not need <= have:
+        _err(name, Y, f"the structure fit needs fitted quick_release and step_ramp runs (the SE "
+             f"from the steps, the Hill constants from the ramps); fitted protocols: "
+             f"{sorted(have) or 'none'}", key="'runs'")
+    ref = meta.get("reference", []) or []
+    if not isinstance(ref, list):
+        _err(name, Y, "reference must be a list of {source: ..., quantity: value}",
+             key="'reference'")
+    for i, e in enumerate(ref):
+        if not isinstance(e, dict) or not isinstance(e.get("source"), str):
+            _err(name, Y, f"reference entry needs a source text, got {e!r}",
+                 key=f"'reference[{i}]'")
+        for k, v in e.items():
+            if k in ("source", "parameters", "rmse_pct_Fmax"):
+                continue
+            if k not in REFERENCE_QUANTITIES:
+                _err(name, Y, f"unknown reference quantity {k!r} (valid: "
+                     f"{', '.join(REFERENCE_QUANTITIES)}, parameters)",
+                     key=f"'reference[{i}].{k}'")
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+                _err(name, Y, f"reference value {k} = {v!r} must be a number > 0",
+                     key=f"'reference[{i}].{k}'")
+    return {"description": meta["description"].strip(), "source": meta["source"].strip(),
+            "columns": dict(cols), "stim_threshold": float(thr), "delimiter": delim,
+            "options": options, "fixed": {k: float(v) for k, v in fixed.items()},
+            "reference": tuple(ref), "compare_models": tuple(variants), "specs": specs}
+
+
+def load_lever(folder, meta) -> LeverDataset:
+    """Validate a kind: lever dataset (its dataset.yaml already parsed into ``meta``)."""
+    folder = Path(folder)
+    name = folder.name
+    m = _check_meta(name, meta)
+    runs = tuple(_read_run(name, folder, s, m) for s in m.pop("specs"))
+    m.pop("delimiter")
+    return LeverDataset(name=name, folder=folder, kind="lever", runs=runs, **m)

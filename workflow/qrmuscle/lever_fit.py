@@ -1,0 +1,647 @@
+"""Lever datasets interpreted: the classic analysis a lab does by hand, the structure fitted
+by simulation in the loop, the quick releases' kappa_v, and every run predicted.
+
+* ``classic``: SE stiffness from the force drop over each quick release's length step (the
+  traditional method: the CE held during the step, kappa_v = 1 in the paper's terms);
+  force-length from the isometric plateaus before the steps (a parabola in MTC length);
+  force-velocity points from the step-ramp plateaus (v_CE = v_MTC: the SE length is constant
+  where the force is) with an lmfit fit of Eq. 7 (kappa_v = 0, F_max from the force-length).
+  Windows as the peer's (Reuvers & Kistemaker 2025): 5 samples before the step and at the
+  force minimum after it; the 10-sample window of least force change in the first 70 % of
+  the ramp.
+* ``fit_structure``: every fitted run at once, each simulated (``lever_model``) from 50 ms
+  before its stimulation with its recorded MTC length and stimulation, the force compared
+  over the peer's error window; Levenberg-Marquardt in ln(theta) with forward-difference
+  Jacobians whose parameter sets are lanes of one compiled call; 95 % profile-likelihood
+  intervals of the headline quantities (F_max, A, B, k_SE at F_max), Wald intervals of the
+  others; ``trusted`` with its reason.
+* ``step_kappa``: per quick release, kappa_v = Delta l_SE / Delta L_MTC over the step (the
+  share of the step the SE took; Eq. 3 integrated over the step) from the fitted structure,
+  and the traditional stiffness it implies: k_trad = kappa_v k_SE (secant).
+* ``predict``: every run, fitted or not, simulated from its first sample (the passive
+  equilibrium) with its own length and stimulation; RMSE over the peer's window as % of the
+  parameter set's F_max.  The peer's published parameter sets (dataset.yaml ``reference``
+  entries with ``parameters``) are predicted by the same code on the same windows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from . import lever_model as lm
+from .lever import PRE_ONSET_S
+
+FIT_NAMES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m", "l_SE0_m", "l_CE_opt_m",
+             "k_PE_N_m2", "l_PE0_m", "tau_act_s", "tau_deact_s")
+HEADLINE = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m")
+FIXABLE = FIT_NAMES + ("w",)
+W_DEFAULT = 0.5  # the peer's force-length width (fixed there too)
+Z95 = 1.959963984540054
+REL_STEP = 1e-5  # forward-difference step in ln(theta)
+MAX_EVAL = 60  # LM: at most this many Jacobian evaluations
+CHI_TOL = 1e-9  # LM converged: relative chi^2 decrease below this
+REDCHI_MAX = 2.0  # trusted: residual variance at most twice the data's own noise
+BOUND_FACTOR = 20.0  # a parameter within start / 20 .. start * 20, unless
+BOUND_FACTORS = {"l_SE0_m": 3.0, "l_CE_opt_m": 3.0, "l_PE0_m": 3.0,  # lengths: / 3 .. x 3
+                 "k_PE_N_m2": 1e4}  # the PE's start from a few passive forces is rough
+SUBSTEPS = 2  # RK4 steps per sample: at 2 kHz within 2e-5 N of 4 steps (1: 3e-4 N, tests)
+PEER_MODEL = lm.Options(se="quadratic", force_length="parabola", pe="quadratic",
+                        activation="hatze", damper="hill", eccentric="hill")
+
+
+def active_names(options: lm.Options, fixed: dict) -> list:
+    """The fitted parameters this model has (fixed ones and unused ones left out)."""
+    out = []
+    for n in FIT_NAMES:
+        if n in fixed:
+            continue
+        if n == "l_CE_opt_m" and options.force_length == "none" and \
+                options.activation != "hatze":
+            continue
+        if n in ("k_PE_N_m2", "l_PE0_m") and options.pe == "none":
+            continue
+        out.append(n)
+    return out
+
+
+def kernel_params(theta: dict, options: lm.Options) -> np.ndarray:
+    """The kernel's parameter vector (lever_model.P_NAMES) from named fit parameters."""
+    quad = options.se == "quadratic"
+    k = lm.se_k_from_stiffness(theta["k_SE_at_Fmax_N_m"], theta["F_max_N"], quad)
+    return np.array([theta["F_max_N"], theta["hill_A_N"], theta["hill_B_m_s"], k,
+                     theta["l_SE0_m"], theta.get("l_CE_opt_m", 1.0), theta.get("w", W_DEFAULT),
+                     theta.get("k_PE_N_m2", 0.0), theta.get("l_PE0_m", 1.0),
+                     theta["tau_act_s"], theta["tau_deact_s"]])
+
+
+def peer_theta(p: dict) -> dict:
+    """Named parameters from the peer's parameter names (fmax, a, b, ksee, ...)."""
+    return {"F_max_N": p["fmax"], "hill_A_N": p["a"], "hill_B_m_s": p["b"],
+            "k_SE_at_Fmax_N_m": 2.0 * math.sqrt(p["ksee"] * p["fmax"]), "l_SE0_m": p["lsee0"],
+            "l_CE_opt_m": p["lce_opt"], "w": p.get("w", W_DEFAULT), "k_PE_N_m2": p["kpee"],
+            "l_PE0_m": p["lpee0"], "tau_act_s": p["tact"], "tau_deact_s": p["tdeact"]}
+
+
+# --- the simulation of a set of runs ----------------------------------------------------------
+
+
+class Runs:
+    """Inputs of a list of runs for ``lever_model.simulate``; ``mode`` "fit" simulates from
+    PRE_ONSET_S before each error window, "predict" from the run's first sample."""
+
+    def __init__(self, runs, mode="fit"):
+        self.runs = list(runs)
+        self.inputs = lm.Inputs.from_runs([r.L_m for r in self.runs],
+                                          [r.u() for r in self.runs],
+                                          [r.dt_s for r in self.runs])
+        self.w0 = np.array([r.window[0] for r in self.runs])
+        self.w1 = np.array([r.window[1] for r in self.runs])  # exclusive
+        if mode == "fit":
+            pre = np.array([int(round(PRE_ONSET_S / r.dt_s)) for r in self.runs])
+            self.s0 = np.maximum(self.w0 - pre, 0)
+        else:
+            self.s0 = np.zeros(len(self.runs), dtype=int)
+        self.s1 = self.w1 - 1  # last simulated sample: the window's last
+        self.data = np.concatenate([r.F_N[a:b] for r, a, b in zip(self.runs, self.w0,
+                                                                   self.w1)])
+        self.slices, n = [], 0
+        for a, b in zip(self.w0, self.w1):
+            self.slices.append(slice(n, n + b - a))
+            n += b - a
+
+    def simulate(self, P, options):
+        """F_SE (S, n_runs, width) and l_CE of S kernel parameter sets on every run."""
+        P = np.atleast_2d(P)
+        S, R = P.shape[0], len(self.runs)
+        lanes_P = np.repeat(P, R, axis=0)
+        run = np.tile(np.arange(R), S)
+        F, lce = lm.simulate(lanes_P, options, self.inputs, run, np.tile(self.s0, S),
+                             np.tile(self.s1, S), substeps=SUBSTEPS)
+        return F.reshape(S, R, -1), lce.reshape(S, R, -1)
+
+    def window_force(self, P, options):
+        """Model force over the error windows, concatenated: (S, n_obs)."""
+        F, _ = self.simulate(P, options)
+        return np.concatenate([F[:, j, a:b] for j, (a, b) in enumerate(zip(self.w0, self.w1))],
+                              axis=1)
+
+
+# --- the fit -----------------------------------------------------------------------------------
+
+
+class Problem:
+    """Weighted residuals (model - data) / sigma of the fitted runs for batches of x =
+    ln(theta of the active names)."""
+
+    def __init__(self, runs: Runs, options, names, base: dict, sigma_N: float):
+        self.runs, self.options, self.names, self.base = runs, options, list(names), dict(base)
+        self.sigma = float(sigma_N)
+        self.n_obs = runs.data.size
+        self.n_calls = 0
+
+    def theta(self, x) -> dict:
+        th = dict(self.base)
+        th.update({n: float(math.exp(v)) for n, v in zip(self.names, x)})
+        return th
+
+    def residuals(self, xs):
+        xs = np.atleast_2d(xs)
+        P = np.array([kernel_params(self.theta(x), self.options) for x in xs])
+        self.n_calls += 1
+        F = self.runs.window_force(P, self.options)
+        r = (F - self.runs.data[None, :]) / self.sigma
+        r[~np.isfinite(r)] = 1e6  # a failed lane is a huge residual, never a silent number
+        return r
+
+
+def _jac(problem, x, idx=None):
+    """Residual at x and its forward-difference Jacobian in ln(theta) (one batched call)."""
+    nf = x.size
+    idx = range(nf) if idx is None else idx
+    xs = [x] + [x + REL_STEP * np.eye(nf)[j] for j in idx]
+    r = problem.residuals(np.array(xs))
+    return r[0], (r[1:] - r[0]).T / REL_STEP
+
+
+def levenberg_marquardt(problem, x0, lo, hi, free=None, max_eval=MAX_EVAL):
+    """Least squares over the ``free`` coordinates of x (default all), bounded to [lo, hi]:
+    Marquardt's damped Gauss-Newton with diagonal scaling; converged when the relative chi^2
+    decrease of an accepted step falls below CHI_TOL or the step is below 1e-10."""
+    x = np.clip(np.asarray(x0, float).copy(), lo, hi)
+    free = np.arange(x.size) if free is None else np.asarray(free)
+    r, J = _jac(problem, x, free)
+    chi, lam, n_eval, success = float(r @ r), 1e-3, 1, False
+    while n_eval < max_eval:
+        H, g = J.T @ J, J.T @ r
+        dH = np.diag(H).copy() + 1e-300
+        accepted = False
+        for _ in range(12):
+            step = -np.linalg.solve(H + lam * np.diag(dH), g)
+            xt = x.copy()
+            xt[free] = np.clip(x[free] + step, lo[free], hi[free])
+            rt = problem.residuals(xt)[0]
+            ct = float(rt @ rt)
+            if np.isfinite(ct) and ct < chi:
+                accepted = True
+                break
+            lam *= 4.0
+        if not accepted:
+            success = True  # no step lowers chi^2 at any damping: a minimum (within rounding)
+            break
+        rel = (chi - ct) / max(chi, 1e-300)
+        small = np.max(np.abs(xt[free] - x[free])) < 1e-10
+        x, chi = xt, ct
+        lam = max(lam / 3.0, 1e-12)
+        r, J = _jac(problem, x, free)
+        n_eval += 1
+        if rel < CHI_TOL or small:
+            success = True
+            break
+    return {"x": x, "chisqr": chi, "r": r, "J": J, "success": success, "n_eval": n_eval,
+            "free": free}
+
+
+def noise_sd_N(runs) -> float:
+    """The force noise of the dataset: the median over runs of structure.noise_sd of the
+    force over each error window."""
+    from .structure import noise_sd
+
+    return float(np.median([noise_sd(r.F_N[r.window[0]:r.window[1]]) for r in runs]))
+
+
+def fit_structure(ds, start: dict, options=None, profiles=True):
+    """The structure fit of the dataset's fitted runs; returns a dict with the table rows,
+    the estimate, chi^2 statistics and the Runs used."""
+    options = options or ds.options
+    fixed = {"w": W_DEFAULT, **ds.fixed}
+    names = active_names(options, fixed)
+    base = {**start, **fixed}
+    runs = Runs(ds.fitted(), "fit")
+    sigma = noise_sd_N(runs.runs)
+    prob = Problem(runs, options, names, base, sigma)
+    x0 = np.log([start[n] for n in names])
+    f = np.log([BOUND_FACTORS.get(n, BOUND_FACTOR) for n in names])
+    lo, hi = x0 - f, x0 + f
+    res = levenberg_marquardt(prob, x0, lo, hi)
+    x, J, chi = res["x"], res["J"], res["chisqr"]
+    n, k = prob.n_obs, len(names)
+    dof = n - k
+    redchi = chi / dof if dof > 0 else float("nan")
+    infl = correlation_factor(res["r"], runs.slices)
+    scale = redchi * infl  # chi^2 scaled by the reduced chi^2 and the residuals' correlation
+    cov = None
+    if np.all(np.isfinite(J)):
+        cov = np.linalg.pinv(J.T @ J) * scale
+    se_ln = np.sqrt(np.maximum(np.diag(cov), 0.0)) if cov is not None else np.full(k, np.nan)
+    at_bound = (np.abs(x - lo) < 1e-6) | (np.abs(x - hi) < 1e-6)
+    est = prob.theta(x)
+    ci = {}
+    for j, nme in enumerate(names):
+        ci[nme] = (math.exp(x[j] - Z95 * se_ln[j]), math.exp(x[j] + Z95 * se_ln[j]), "wald")
+    if profiles and cov is not None and dof > 0:
+        for nme in HEADLINE:
+            if nme in names:
+                j = names.index(nme)
+                ci[nme] = profile_interval(prob, res, j, lo, hi, cov, scale) + ("profile",)
+    rss = float(np.sum((prob.residuals(x)[0] * sigma) ** 2))
+    out = {"estimate": est, "names": names, "x": x, "se_ln": se_ln, "ci": ci,
+           "at_bound": dict(zip(names, at_bound)), "chisqr": chi, "redchi": redchi,
+           "dof": dof, "n_obs": n, "success": res["success"], "n_eval": res["n_eval"],
+           "sigma_N": sigma, "rss_N2": rss, "correlation_factor": infl, "aic": n * math.log(rss / n) + 2 * k,
+           "options": options, "runs": runs, "n_calls": prob.n_calls}
+    out["k_SE_at_Fmax_N_m"] = est["k_SE_at_Fmax_N_m"]
+    return out
+
+
+def correlation_factor(r, slices, rho_stop=0.05, max_lag=2000):
+    """Variance inflation of serially correlated residuals: per run the integrated
+    autocorrelation time 1 + 2 sum_k (1 - k/(K+1)) rho_k (Bartlett weights), summed up to the
+    first lag K where rho_k < ``rho_stop`` (a smooth model misfit or a solver's error is
+    correlated over many samples: n samples then carry n / factor independent ones);
+    averaged over runs weighted by their sample counts; at least 1."""
+    num, den = 0.0, 0
+    for sl in slices:
+        e = r[sl] - r[sl].mean()
+        n = e.size
+        if n < 4 or not np.any(e):
+            continue
+        m = 1 << int(np.ceil(np.log2(2 * n)))
+        f = np.fft.rfft(e, m)
+        ac = np.fft.irfft(f * np.conj(f), m)[:n]
+        rho = ac / ac[0]
+        K = min(n // 2, max_lag)
+        below = np.nonzero(rho[1:K + 1] < rho_stop)[0]
+        K = int(below[0]) if below.size else K
+        k = np.arange(1, K + 1)
+        tau = 1.0 + 2.0 * float(np.sum((1.0 - k / (K + 1.0)) * rho[1:K + 1]))
+        num += max(tau, 1.0) * n
+        den += n
+    return num / den if den else 1.0
+
+
+def profile_interval(prob, res, j, lo, hi, cov, scale):
+    """95 % profile-likelihood interval of parameter j: where (chi^2(x_j) - chi^2_min) /
+    scale = Z95^2 (scale: reduced chi^2 x correlation_factor) on either side, the other parameters refitted at fixed x_j (LM from the
+    linearised conditional optimum), found by a secant on the signed root."""
+    x_hat, chi_min = res["x"], res["chisqr"]
+    k = x_hat.size
+    others = np.array([i for i in range(k) if i != j])
+    target = Z95 ** 2
+    se = math.sqrt(max(cov[j, j], 1e-300))
+
+    def excess(d):
+        x = x_hat.copy()
+        x[j] = x_hat[j] + d
+        if others.size:
+            x[others] = x_hat[others] + cov[others, j] / cov[j, j] * d
+        r = levenberg_marquardt(prob, x, lo, hi, free=others, max_eval=6) if others.size \
+            else {"chisqr": float(np.sum(prob.residuals(x)[0] ** 2))}
+        return (r["chisqr"] - chi_min) / scale - target
+
+    edges = []
+    for sign in (-1.0, 1.0):
+        d0, d1 = 0.0, sign * Z95 * se
+        f0, f1 = -target, excess(d1)
+        for _ in range(4):
+            if abs(f1) < 0.05 * target or f1 == f0:
+                break
+            d2 = d1 - f1 * (d1 - d0) / (f1 - f0)
+            if d2 * sign <= 0:
+                d2 = 0.5 * d1
+            d0, f0, d1 = d1, f1, d2
+            f1 = excess(d1)
+        edges.append(math.exp(x_hat[j] + d1))
+    return edges[0], edges[1]
+
+
+def structure_table(fit, ds, reasons_extra=()):
+    """structure.parquet rows: parameter, estimate, stderr, ci_low, ci_high, determined,
+    trusted, reason, ci_method."""
+    rows = []
+    trusted_fit, reasons = True, list(reasons_extra)
+    if not fit["success"]:
+        trusted_fit = False
+        reasons.append(f"not converged within {MAX_EVAL} Jacobian evaluations")
+    if not (fit["dof"] > 0):
+        trusted_fit = False
+        reasons.append("no degrees of freedom")
+    if fit["redchi"] > REDCHI_MAX:
+        trusted_fit = False
+        reasons.append(f"model misfit: residual variance {fit['redchi']:.3g} x the force "
+                       f"noise ({fit['sigma_N']:.3g} N; criterion <= {REDCHI_MAX:g})")
+    for j, n in enumerate(fit["names"]):
+        est = fit["estimate"][n]
+        lo, hi, how = fit["ci"][n]
+        se = est * fit["se_ln"][j]
+        determined = bool(np.isfinite(se) and se < 0.5 * est)
+        ok, why = trusted_fit, list(reasons)
+        if fit["at_bound"][n]:
+            ok = False
+            why.append(f"at its bound (start x/{BOUND_FACTORS.get(n, BOUND_FACTOR):g})")
+        if not determined:
+            ok = False
+            why.append("not determined by the data (standard error > 50 %)")
+        rows.append({"parameter": n, "estimate": est, "stderr": se, "ci_low": lo,
+                     "ci_high": hi, "ci_method": how, "determined": determined,
+                     "trusted": bool(ok), "reason": "; ".join(why)})
+    for n, v in ds.fixed.items():
+        rows.append({"parameter": n, "estimate": v, "stderr": 0.0, "ci_low": v, "ci_high": v,
+                     "ci_method": "fixed", "determined": False, "trusted": False,
+                     "reason": "fixed in dataset.yaml"})
+    return pd.DataFrame(rows)
+
+
+# --- classic analysis ------------------------------------------------------------------------
+
+
+def _moving_average(x, n):
+    if n <= 1:
+        return x.copy()
+    k = np.ones(n) / n
+    pad = np.concatenate([np.full(n // 2, x[0]), x, np.full(n - 1 - n // 2, x[-1])])
+    return np.convolve(pad, k, mode="valid")
+
+
+def _active_part(run):
+    """(a, b): the part of the error window where the force (smoothed over 10 ms) is above
+    half its maximum: the tetanus, without the lever's movement at the onset."""
+    a, b = run.window
+    Fs = _moving_average(run.F_N, max(1, int(round(0.01 / run.dt_s))))
+    on = np.nonzero(Fs[a:b] > 0.5 * Fs[a:b].max())[0]
+    return a + int(on[0]), a + int(on[-1]) + 1
+
+
+def qr_windows(run):
+    """(pre, post) sample windows (5 samples each) of a quick release, as the peer's: the
+    step is the fastest shortening within the tetanus; pre: the last sample before it where
+    the length falls at less than 5 % of the step's peak rate; post: the first sample from
+    the step's peak on where the force rises again (its minimum); 2 samples before and 3
+    from each point."""
+    a, b = _active_part(run)
+    dL = np.gradient(run.L_m)
+    i_step = a + int(np.argmin(dL[a:b]))
+    thr = 0.05 * dL[i_step]
+    j = i_step
+    while j > a and dL[j] <= thr:
+        j -= 1
+    p = j
+    dF = np.gradient(run.F_N)
+    j = i_step
+    while j < b - 1 and dF[j] <= 0:
+        j += 1
+    q = j
+    return (p - 2, p + 3), (q - 2, q + 3)
+
+
+def sr_window(run):
+    """The step-ramp's plateau: the 10-sample window of least mean |dF/dt| (force smoothed
+    over 10 ms) within the first 70 % of the ramp (from the step's end to the stimulation's
+    offset)."""
+    a, b = run.window
+    dL = np.gradient(run.L_m)
+    i_step = a + int(np.argmin(dL[a:b]))
+    n_s = max(1, int(round(0.01 / run.dt_s)))
+    Ls = _moving_average(run.L_m, n_s)
+    dLs = np.gradient(Ls)
+    j = i_step
+    ramp = np.median(dLs[i_step:b])
+    while j < b - 1 and dLs[j] < 2.0 * ramp:
+        j += 1  # the step itself: more than twice the ramp's rate
+    start = j
+    end = max(start + int(0.7 * (b - start)), start + 10)
+    Fs = _moving_average(run.F_N, n_s)
+    g = np.abs(np.gradient(Fs))
+    c = np.convolve(g[start:end], np.ones(10) / 10, mode="valid")
+    slack = np.convolve(run.F_N[start:end] <= 0.01 * run.F_N[a:b].max(), np.ones(10),
+                        mode="valid") > 0
+    c[slack] = np.inf  # a slack SE (no force) is no plateau of the force-velocity relation
+    i = start + int(np.argmin(c))
+    return i, i + 10
+
+
+def classic(ds, F_max_N=None):
+    """The classic analysis; returns (table rows, per-step points, per-ramp points)."""
+    from lmfit import Parameters, minimize
+
+    quad = ds.options.se == "quadratic"
+    qr = [r for r in ds.fitted() if r.protocol == "quick_release"]
+    sr = [r for r in ds.fitted() if r.protocol == "step_ramp"]
+    steps = []
+    for r in qr:
+        (p0, p1), (q0, q1) = qr_windows(r)
+        steps.append({"file": r.file, "F_pre_N": r.F_N[p0:p1].mean(),
+                      "F_post_N": r.F_N[q0:q1].mean(), "L_pre_m": r.L_m[p0:p1].mean(),
+                      "L_post_m": r.L_m[q0:q1].mean(), "i_pre": p0, "i_post": q0})
+    steps = pd.DataFrame(steps)
+    dL = (steps["L_pre_m"] - steps["L_post_m"]).to_numpy()
+    if quad:  # sqrt(F_pre) - sqrt(F_post) = sqrt(k) |dL| (F = k (l - l0)^2)
+        dy = np.sqrt(steps["F_pre_N"].clip(lower=0)) - np.sqrt(steps["F_post_N"].clip(lower=0))
+    else:
+        dy = steps["F_pre_N"] - steps["F_post_N"]
+    dy = dy.to_numpy()
+    steps["k_trad_N_m"] = (dy / dL) ** 2 if quad else dy / dL
+    slope = float(np.sum(dy * dL) / np.sum(dL * dL))
+    k_law = slope ** 2 if quad else slope
+    # force-length: the isometric plateaus before the steps (parabola in MTC length)
+    Lp, Fp = steps["L_pre_m"].to_numpy(), steps["F_pre_N"].to_numpy()
+    pars = Parameters()
+    i_top = int(np.argmax(Fp))
+    pars.add("F_max", value=float(Fp.max()), min=0.0)
+    pars.add("L_opt", value=float(Lp[i_top]))
+    pars.add("W", value=float(max(np.ptp(Lp), 1e-4)), min=1e-6)
+    fl = minimize(lambda p: p["F_max"] * (1 - ((Lp - p["L_opt"]) / p["W"]) ** 2) - Fp, pars)
+    F_max = float(fl.params["F_max"].value) if F_max_N is None else F_max_N
+    k_at = 2.0 * math.sqrt(k_law * F_max) if quad else k_law
+    # force-velocity: the ramps' plateaus, Eq. 7 with kappa_v = 0 (F_max fixed)
+    pts = []
+    for r in sr:
+        i, j = sr_window(r)
+        v = float(np.polyfit(r.t_s[i:j], r.L_m[i:j], 1)[0])
+        pts.append({"file": r.file, "force_N": float(r.F_N[i:j].mean()), "velocity_m_s": v,
+                    "i_start": i})
+    pts = pd.DataFrame(pts)
+    F, v = pts["force_N"].to_numpy(), pts["velocity_m_s"].to_numpy()
+    # start: the linear form (F + A) v = -B (F_max - F) in A, B
+    M = np.column_stack([v, F_max - F])
+    A0, B0 = np.linalg.lstsq(M, -F * v, rcond=None)[0]
+    pv = Parameters()
+    pv.add("A", value=float(max(A0, 0.05 * F_max)), min=1e-6 * F_max, max=10 * F_max)
+    pv.add("B", value=float(max(B0, 1e-4)), min=1e-9)
+    fv = minimize(lambda p: -p["B"] * (F_max - F) / (F + p["A"]) - v, pv)
+    rows = [
+        {"parameter": "k_SE_at_Fmax_N_m", "estimate": k_at,
+         "method": "traditional: force drop over each quick release's step (CE held), "
+                   f"{'quadratic' if quad else 'linear'} SE law, at F_max"},
+        {"parameter": "k_SE_law", "estimate": k_law,
+         "method": "the SE law's k from the same steps (N/m^2 quadratic, N/m linear)"},
+        {"parameter": "F_max_N", "estimate": F_max,
+         "method": "force-length: parabola through the isometric plateaus before the steps"},
+        {"parameter": "L_MTC_opt_m", "estimate": float(fl.params["L_opt"].value),
+         "method": "force-length: MTC length of the parabola's top"},
+        {"parameter": "hill_A_N", "estimate": float(fv.params["A"].value),
+         "method": "Eq. 7 (kappa_v = 0) fitted with lmfit to the step-ramp plateaus "
+                   "(v_CE = v_MTC), F_max from the force-length"},
+        {"parameter": "hill_B_m_s", "estimate": float(fv.params["B"].value),
+         "method": "as hill_A_N"},
+    ]
+    return pd.DataFrame(rows), steps, pts, {"fl": fl, "fv": fv}
+
+
+def start_values(ds, cl_rows, steps):
+    """Start theta for the structure fit from the classic analysis: F_max, A, B as classic,
+    the stiffness at F_max x 1.25 (the traditional method underestimates it), lengths from
+    the force-length parabola (l_opt = its MTC width / w; the SE's rest length the rest of
+    the optimum MTC length), the PE from the passive forces before stimulation, tau 30 ms."""
+    c = dict(zip(cl_rows["parameter"], cl_rows["estimate"]))
+    quad = ds.options.se == "quadratic"
+    F_max = c["F_max_N"]
+    k_at = 1.25 * c["k_SE_at_Fmax_N_m"]
+    k_law = lm.se_k_from_stiffness(k_at, F_max, quad)
+    W = _fl_width(steps, F_max, c["L_MTC_opt_m"])
+    l_opt = W / W_DEFAULT
+    l_SE0 = c["L_MTC_opt_m"] - l_opt - (lm.se_length_m(F_max, k_law, 0.0, quad))
+    st = {"F_max_N": F_max, "hill_A_N": c["hill_A_N"], "hill_B_m_s": c["hill_B_m_s"],
+          "k_SE_at_Fmax_N_m": k_at, "l_SE0_m": l_SE0, "l_CE_opt_m": l_opt,
+          "tau_act_s": 0.03, "tau_deact_s": 0.03}
+    # PE: passive force before the stimulation against the CE length there
+    Lp, Fp = [], []
+    for r in ds.fitted():
+        a = r.window[0]
+        n = max(1, int(round(PRE_ONSET_S / r.dt_s)))
+        Lp.append(r.L_m[max(a - n, 0):a].mean())
+        Fp.append(r.F_N[max(a - n, 0):a].mean())
+    Lp, Fp = np.array(Lp), np.array(Fp)
+    lce = Lp - np.array([lm.se_length_m(f, k_law, l_SE0, quad) for f in Fp])
+    ok = Fp > 0.01 * F_max
+    if ok.sum() >= 3:
+        s, i = np.polyfit(lce[ok], np.sqrt(Fp[ok]), 1)
+        k_pe, l_pe0 = max(s, 1e-6) ** 2, -i / s if s > 0 else lce.min()
+    else:
+        k_pe, l_pe0 = 0.01 * F_max / (0.1 * l_opt) ** 2, float(lce.max())
+    st.update({"k_PE_N_m2": float(k_pe), "l_PE0_m": float(l_pe0)})
+    return st
+
+
+def _fl_width(steps, F_max, L_opt):
+    Lp, Fp = steps["L_pre_m"].to_numpy(), steps["F_pre_N"].to_numpy()
+    frac = np.clip(1 - Fp / F_max, 1e-6, None)
+    W = np.abs(Lp - L_opt) / np.sqrt(frac)
+    keep = Fp < 0.97 * F_max
+    return float(np.median(W[keep])) if keep.any() else float(max(np.ptp(Lp), 1e-3))
+
+
+# --- kappa_v over the steps, predictions --------------------------------------------------------
+
+
+def step_kappa(fit, ds, steps, k_SE_classic):
+    """Per quick release: the CE's and the SE's share of the step from the fitted structure
+    (kappa_v = Delta l_SE / Delta L_MTC between the classic windows), and the traditional
+    stiffness that share implies (kappa_v x the structure's), beside the classic one."""
+    qr = [r for r in ds.fitted() if r.protocol == "quick_release"]
+    runs = Runs(qr, "fit")
+    P = kernel_params(fit["estimate"], fit["options"])
+    _, lce = runs.simulate(P, fit["options"])
+    rows = []
+    for j, r in enumerate(qr):
+        s = steps.set_index("file").loc[r.file]
+        p0, q0 = int(s["i_pre"]), int(s["i_post"])
+        dce = lce[0, j, q0:q0 + 5].mean() - lce[0, j, p0:p0 + 5].mean()
+        dL = s["L_post_m"] - s["L_pre_m"]
+        rows.append({"file": r.file, "F_pre_N": s["F_pre_N"], "F_post_N": s["F_post_N"],
+                     "dL_MTC_m": dL, "dl_CE_m": dce, "dl_SE_m": dL - dce,
+                     "kappa_v": (dL - dce) / dL, "k_trad_N_m": s["k_trad_N_m"]})
+    out = pd.DataFrame(rows)
+    w = out["dL_MTC_m"].to_numpy() ** 2
+    kbar = float(np.sum(out["kappa_v"] * w) / np.sum(w))
+    k_struct = fit["estimate"]["k_SE_at_Fmax_N_m"]
+    summary = {"kappa_v_weighted": kbar, "k_SE_structure_N_m": k_struct,
+               "k_SE_classic_N_m": k_SE_classic, "classic_over_structure": k_SE_classic / k_struct,
+               "implied_classic_N_m": kbar * k_struct}
+    return out, summary
+
+
+def predict(ds, theta, options, source):
+    """Every run simulated from its first sample with ``theta``: RMSE over the peer's window."""
+    runs = Runs(ds.runs, "predict")
+    P = kernel_params(theta, options)
+    F, lce = runs.simulate(P, options)
+    rows = []
+    for j, r in enumerate(ds.runs):
+        a, b = r.window
+        e = F[0, j, a:b] - r.F_N[a:b]
+        rmse = float(np.sqrt(np.mean(e ** 2))) if np.all(np.isfinite(e)) else float("nan")
+        rows.append({"source": source, "file": r.file, "protocol": r.protocol, "fitted": r.fit,
+                     "rmse_N": rmse, "rmse_pct_Fmax": 100.0 * rmse / theta["F_max_N"],
+                     "t_start_s": float(r.t_s[a]), "t_end_s": float(r.t_s[b - 1]),
+                     "simulated": bool(np.all(np.isfinite(e)))})
+    return pd.DataFrame(rows), F, lce
+
+
+# --- the whole analysis of one dataset -------------------------------------------------------
+
+
+def analyse(ds):
+    """Classic analysis, structure fit, kappa_v of the steps, predictions of every run (ours
+    and the references' with full parameter sets); every table of the lever rule."""
+    cl, steps, ramps, _ = classic(ds)
+    start = start_values(ds, cl, steps)
+    fit = fit_structure(ds, start)
+    table = structure_table(fit, ds)
+    k_classic = float(cl.set_index("parameter").loc["k_SE_at_Fmax_N_m", "estimate"])
+    kap, ksum = step_kappa(fit, ds, steps, k_classic)
+    preds, F_model, _ = predict(ds, fit["estimate"], fit["options"], "structure")
+    parts, curves = [preds], {"structure": F_model}
+    for e in ds.reference:
+        if "parameters" in e:
+            p, F_ref, _ = predict(ds, peer_theta(e["parameters"]), PEER_MODEL, e["source"])
+            parts.append(p)
+            curves[e["source"]] = F_ref
+    predictions = pd.concat(parts, ignore_index=True)
+    summary = prediction_summary(predictions, ds)
+    comparison = comparison_table(table, cl, ds)
+    kap_summary = pd.DataFrame([ksum])
+    return {"classic": cl, "steps": steps, "ramps": ramps, "fit": fit, "structure": table,
+            "kappa_steps": kap, "kappa_summary": kap_summary, "predictions": predictions,
+            "prediction_summary": summary, "comparison": comparison, "curves": curves}
+
+
+def prediction_summary(predictions, ds):
+    """Mean and SD (population, as the peer's) of rmse_pct_Fmax per source, protocol and
+    fitted/predicted; beside it the published value where dataset.yaml has one."""
+    g = predictions.groupby(["source", "protocol", "fitted"], sort=True)["rmse_pct_Fmax"]
+    out = g.agg(mean="mean", sd=lambda x: float(np.std(x, ddof=0)), n="count").reset_index()
+    pub = {}
+    for e in ds.reference:
+        for prot, v in (e.get("rmse_pct_Fmax") or {}).items():
+            pub[(e["source"], prot)] = float(v)
+    out["published_mean"] = [pub.get((s, p), float("nan"))
+                             for s, p in zip(out["source"], out["protocol"])]
+    return out
+
+
+def comparison_table(structure, cl, ds):
+    """The headline quantities: structure estimate and interval, classic estimate, every
+    reference's value and, where a reference is the truth, each estimate's error."""
+    st = structure.set_index("parameter")
+    c = cl.set_index("parameter")["estimate"]
+    truth = next((e for e in ds.reference if e["source"] == "true parameters"), None)
+    rows = []
+    for q in HEADLINE:
+        row = {"parameter": q, "structure": float(st.loc[q, "estimate"]),
+               "ci_low": float(st.loc[q, "ci_low"]), "ci_high": float(st.loc[q, "ci_high"]),
+               "structure_trusted": bool(st.loc[q, "trusted"]), "classic": float(c[q])}
+        for e in ds.reference:
+            row[e["source"]] = float(e[q]) if q in e else float("nan")
+        if truth is not None and q in truth:
+            tv = float(truth[q])
+            row["structure_error_pct"] = 100.0 * (row["structure"] / tv - 1.0)
+            row["classic_error_pct"] = 100.0 * (row["classic"] / tv - 1.0)
+            row["truth_inside_ci"] = bool(row["ci_low"] <= tv <= row["ci_high"])
+            for e in ds.reference:
+                if e is not truth and q in e:
+                    row[f"{e['source']} error_pct"] = 100.0 * (float(e[q]) / tv - 1.0)
+        rows.append(row)
+    return pd.DataFrame(rows)
