@@ -1,6 +1,7 @@
 import pytest
 
-from qrmuscle import protocols, theory
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
 
 # the paper's rat gastrocnemius (Sect. 2.2) and rig spring (Sect. 2.3)
 RAT_F_MAX_N, RAT_HILL_A_N, RAT_HILL_B_M_S, RAT_K_SE_N_M = 13.39, 2.68, 0.0416, 2401.0

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from qrmuscle import rig
-from qrmuscle.config import rig_values
-from qrmuscle.pipeline import geometry_from, muscle_from_row, parameters_row
-from qrmuscle.theory import G_M_S2
+from qrmuscle.rig import emulator as rig
+from qrmuscle.checks.config import rig_values
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, parameters_row
+from qrmuscle.physics.theory import G_M_S2
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO / "tests" / "data" / "rig_reference.json"

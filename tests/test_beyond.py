@@ -9,13 +9,13 @@ import pytest
 import yaml
 
 from pipeline_helpers import REPO, make_workdir, snakemake, tiny_config
-from qrmuscle import design, identifiability as idf
-from qrmuscle.artefacts import read_parquet, read_provenance
-from qrmuscle.config import study_config, ConfigError, check_config, rig_values
-from qrmuscle.manifold import ManifoldError, load_grid, simulate_manifold
-from qrmuscle.protocols import Geometry, Muscle, Solver, simulate_qrm
-from qrmuscle.rig import Rig
-from qrmuscle.theory import G_M_S2, derive_pde_parameters, hyperbola_velocity_m_s
+from qrmuscle.studies import design, identifiability as idf
+from qrmuscle.io.artefacts import read_parquet, read_provenance
+from qrmuscle.checks.config import study_config, ConfigError, check_config, rig_values
+from qrmuscle.studies.manifold import ManifoldError, load_grid, simulate_manifold
+from qrmuscle.protocols.quick_release import Geometry, Muscle, Solver, simulate_qrm
+from qrmuscle.rig.emulator import Rig
+from qrmuscle.physics.theory import G_M_S2, derive_pde_parameters, hyperbola_velocity_m_s
 
 F_MAX, A, B, K = 13.39, 2.68, 0.0416, 2401.0
 R, D = derive_pde_parameters(F_MAX, A, B, 0.0)  # Eqs. 11-12

@@ -9,18 +9,18 @@ import pytest
 import yaml
 
 from pipeline_helpers import make_workdir, snakemake
-from qrmuscle.config import (
+from qrmuscle.checks.config import (
     ConfigError,
     check_config,
     muscle_force_min_N,
     muscle_hw_masses,
     muscle_masses,
     muscle_pde_parameters,
-    qrf_forces_N,
     rig_values,
     study_config,
 )
-from qrmuscle.rig import (
+from qrmuscle.protocols.quick_release import qrf_forces_N
+from qrmuscle.rig.emulator import (
     PAPER_F_MAX_N,
     PAPER_HILL_A_N,
     PAPER_HILL_B_m_s,
@@ -30,8 +30,8 @@ from qrmuscle.rig import (
     paper_D_PDE_max_N_s_m,
     scale_to_muscle,
 )
-from qrmuscle.theory import G_M_S2
-from qrmuscle.reproduction import PAPER_MUSCLE, is_paper_muscle
+from qrmuscle.physics.theory import G_M_S2
+from qrmuscle.report.reproduction import PAPER_MUSCLE, is_paper_muscle
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -290,8 +290,8 @@ def test_rig_scaling_keeps_the_dimensionless_groups():
 def test_loop_radius_predicts_the_emulators_stability():
     """The parse-time criterion against the emulator itself: the paper's rig holds the
     isometric force of its muscle; the same rig on a 1e6 N/m SE (radius > 1) limit-cycles."""
-    from qrmuscle.protocols import Geometry, Muscle
-    from qrmuscle.rig import controller_loop_radius, emulate
+    from qrmuscle.protocols.quick_release import Geometry, Muscle
+    from qrmuscle.rig.emulator import controller_loop_radius, emulate
 
     cfg = default_config()
     rig = Rig.from_config(rig_values(cfg["hw"]["rig"]))

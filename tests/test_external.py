@@ -12,9 +12,10 @@ import pytest
 import yaml
 
 from pipeline_helpers import REPO, make_workdir, planned_jobs, snakemake
-from qrmuscle import extract_trajectories
-from qrmuscle.external import ExternalDataError, analyse, load_all, load_dataset
-from qrmuscle.theory import G_M_S2, spring_mass_vmax_m_s
+from qrmuscle.analysis import extract_trajectories
+from qrmuscle.analysis.datasets import analyse
+from qrmuscle.data.external import ExternalDataError, load_all, load_dataset
+from qrmuscle.physics.theory import G_M_S2, spring_mass_vmax_m_s
 
 CFG = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
 EXTRACT = CFG["extract"]
@@ -109,7 +110,7 @@ def test_parabola_vertex_on_a_nonuniform_grid():
 
 def test_fit_recovers_hyperbola_parameters_from_exact_points(tmp_path):
     """QR_F trajectories with constant (v, F) on a known Eq. 7 hyperbola: the fit returns it."""
-    from qrmuscle.theory import hyperbola_velocity_m_s
+    from qrmuscle.physics.theory import hyperbola_velocity_m_s
 
     F_max, D, R = 12.0, 300.0, 0.2
     forces = np.array([1.0, 3.0, 5.0, 7.0, 9.0, 11.0])
@@ -400,7 +401,7 @@ def test_snakemake_analyses_the_working_directorys_datasets(tmp_path):
     snakemake(wd, "-j2", *targets)
     res = wd / "results" / "external"
     assert set(FIT_COLUMNS) <= set(pq.read_schema(res / "synth_fv" / "fits.parquet").names)
-    from qrmuscle.artefacts import read_parquet, read_provenance
+    from qrmuscle.io.artefacts import read_parquet, read_provenance
 
     pts = read_parquet(res / "synth_rec" / "points.parquet")
     np.testing.assert_allclose(sorted(pts["v_max_m_s"]), [-0.3, -0.26, -0.22], rtol=1e-9)

@@ -22,7 +22,7 @@ import pytest
 import yaml
 from scipy.special import erf
 
-from qrmuscle import extract_common, extract_recordings
+from qrmuscle.analysis import extract_common, extract_recordings
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3  # the rig records at 1 kHz

@@ -4,8 +4,8 @@ low R^2 is not a result. Each condition alone must flip ``trusted``."""
 import numpy as np
 import pytest
 
-from qrmuscle.fit import at_bound_names, fit_hyperbola, fit_quality
-from qrmuscle.theory import hyperbola_velocity_m_s
+from qrmuscle.analysis.fit import at_bound_names, fit_hyperbola, fit_quality
+from qrmuscle.physics.theory import hyperbola_velocity_m_s
 
 OK = {"D": (300.0, 1.0, 1e5), "R": (0.2, 0.001, 0.999)}
 

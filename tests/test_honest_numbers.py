@@ -16,9 +16,14 @@ import pandas as pd
 import pytest
 import yaml
 
-from qrmuscle import extract_recordings, figures, fit, protocols, reproduction as rp, rig as rigmod, theory
-from qrmuscle.config import ConfigError, check_config, qrf_forces_N, rig_values
-from qrmuscle.pipeline import geometry_from, muscle_from_row, parameters_row
+from qrmuscle.analysis import extract_recordings, fit
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.report import figures, reproduction as rp
+from qrmuscle.rig import emulator as rigmod
+from qrmuscle.checks.config import ConfigError, check_config, rig_values
+from qrmuscle.protocols.quick_release import qrf_forces_N
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, parameters_row
 
 from pipeline_helpers import default_config
 
@@ -79,7 +84,7 @@ def test_load_transient_is_the_exact_solution_of_the_lag(muscle):
     dF = (13.0 - F) * np.exp(-0.5 / tau)
     p = {"F_max_N": muscle.F_max_N, "R_PDE": muscle.R_PDE, "q_AE": 1.0,
          "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m}
-    from qrmuscle import model
+    from qrmuscle.physics import model
 
     v = model.y1_rate_m_s(F + dF, p) - dF / (tau * muscle.k_SE_N_m)
     np.testing.assert_allclose(tr, np.abs(v - model.y1_rate_m_s(F, p)), rtol=1e-12)
@@ -228,7 +233,7 @@ def test_calibration_on_a_seed_list_is_the_single_seed_calibration(muscle, geome
                forces_N=qrf_forces_N(muscle.F_max_N, 0.2, 5), masses_kg=np.array([0.2, 0.5, 0.8]),
                qrf_repeats=1, qrm_repeats=1, t_release_s=0.5, t_eval_s=0.5, qrf_after_s=0.55,
                qrm_after_s=0.4, filt=cfg["extract"], conv_window_s=0.1, fit_cfg=cfg["fit"])
-    from qrmuscle import calibrate
+    from qrmuscle.rig import calibrate
 
     one, pf1, _ = calibrate.evaluate(seed=20120211, **ctx)
     lst, pf2, _ = calibrate.evaluate(seed=cfg["calibration"]["seeds"], **ctx)

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from qrmuscle import integrate as I
-from qrmuscle import model, protocols, theory
+from qrmuscle.numerics import integrate as I
+from qrmuscle.physics import model, theory
+from qrmuscle.protocols import quick_release as protocols
 
 RTOL = ATOL = 1e-7
 REF = dict(method="DOP853", rtol=1e-12, atol=1e-12)

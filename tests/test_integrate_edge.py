@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from qrmuscle import integrate as I
-from qrmuscle import model, protocols, theory
-from qrmuscle.benchmark import VMAX_EVENTS, release_state
+from qrmuscle.numerics import integrate as I
+from qrmuscle.physics import model, theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.studies.benchmark import VMAX_EVENTS, release_state
 
 F_MAX, K_SE, G = 13.39, 2401.0, theory.G_M_S2
 M_LIMIT = F_MAX / G  # weight limit of Eq. 15: heavier masses are never lifted
@@ -213,7 +214,7 @@ def test_short_slack_phase_restart_is_tracked(muscle, geometry, y_rel):
     """Light masses whose SE goes slack and taut again (short slack flights; 0.0908 kg once
     stayed slack and fell freely, see the next test): every one ends taut, at F = m g, on the
     kappa_v = 0 hyperbola."""
-    from qrmuscle.sweep import qrm_sweep_points
+    from qrmuscle.studies.sweep import qrm_sweep_points
 
     masses = M_LIMIT * np.linspace(0.05, 0.09, 15)  # includes 0.0908 kg, the failing one
     pts = qrm_sweep_points(muscle, geometry, protocols.Solver(RTOL, ATOL), masses, 3.0, 0.01, 30.0)

@@ -11,7 +11,7 @@ the last ulp of a power (en^(-1/5), ...) (numpy's vectorised pow and the C libra
 import numpy as np
 import pytest
 
-from qrmuscle import integrate as I
+from qrmuscle.numerics import integrate as I
 
 
 def test_step_factor_hand_values():
@@ -126,7 +126,7 @@ def test_retire_moves_finished_lanes_to_the_output():
 
 def test_compiled_controller_is_the_same_source():
     numba = pytest.importorskip("numba")
-    from qrmuscle import qrm_kernel
+    from qrmuscle.numerics import qrm_kernel
 
     qrm_kernel._register_select()
     step_factor = numba.njit(I.step_factor)

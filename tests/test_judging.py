@@ -7,8 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from qrmuscle import calibrate, report_format, reproduction as rp
-from qrmuscle.calibrate import TARGETS
+from qrmuscle.report import report_format, reproduction as rp
+from qrmuscle.rig import calibrate
+from qrmuscle.rig.calibrate import TARGETS
 
 FIT_COLS = ("D_PDE_max_N_s_m", "R_PDE", "r_squared")
 FIT_TARGETS = [n for n in TARGETS if n.startswith(("hw_qrf_", "hw_qrm_"))]
@@ -237,7 +238,7 @@ def test_isometric_row_median_per_seed_then_over_seeds_and_its_band():
 
 
 def test_convergence_prediction_row_against_each_seeds_qrf_fit():
-    from qrmuscle.theory import hyperbola_velocity_m_s
+    from qrmuscle.physics.theory import hyperbola_velocity_m_s
 
     sf = _seed_fits(_targets_fits(n=2))
     sf["seed"] = sf["seed"] - 99  # seeds 1, 2 as in the points

@@ -8,10 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from qrmuscle import extract_recordings, extract_sim, protocols, sweep
-from qrmuscle.pipeline import muscle_from_row, parameters_row
-from qrmuscle.records import qrm_event_table, qrm_trajectory_table
-from qrmuscle.theory import G_M_S2, hyperbola_velocity_m_s
+from qrmuscle.analysis import extract_recordings, extract_sim
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.studies import sweep
+from qrmuscle.protocols.build import muscle_from_row, parameters_row
+from qrmuscle.data.records import qrm_event_table, qrm_trajectory_table
+from qrmuscle.physics.theory import G_M_S2, hyperbola_velocity_m_s
 
 RAT = {"F_max_N": 13.39, "hill_A_N": 2.68, "hill_B_m_s": 0.0416, "kappa_v": 0.0,
        "k_SE_N_m": 2401.0}
@@ -118,7 +120,7 @@ def _oscillator_roots(max_step):
     """Roots of x(t) for x'' = -x, x(0) = 1, with tolerances so loose that the controller grows
     the step by its maximum factor every step: without a bound the steps soon span several
     half periods, and two roots in one step leave no sign change between its ends."""
-    from qrmuscle.integrate import Events, solve_batch
+    from qrmuscle.numerics.integrate import Events, solve_batch
 
     def rhs(t, y, p):
         return np.column_stack([y[:, 1], -y[:, 0]])
@@ -170,7 +172,7 @@ def test_stiff_lane_is_predicted_and_solved_implicitly():
     before integrating."""
     from scipy.integrate import solve_ivp
 
-    from qrmuscle.benchmark import _qrm_rhs_float, _scalar_constants
+    from qrmuscle.studies.benchmark import _qrm_rhs_float, _scalar_constants
 
     muscle = muscle_from_row(parameters_row("stiff", STIFF))
     m = np.array([0.02]) * muscle.F_max_N / G_M_S2
@@ -200,7 +202,7 @@ def test_a_stiff_sweep_is_refused_at_parse_time():
 
     import yaml
 
-    from qrmuscle.config import ConfigError, check_config
+    from qrmuscle.checks.config import ConfigError, check_config
 
     base = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "config.yaml")
                           .read_text())

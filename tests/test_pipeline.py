@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline_helpers import make_workdir, planned_jobs, snakemake, tiny_config
-from qrmuscle.artefacts import read_parquet, read_provenance
+from qrmuscle.io.artefacts import read_parquet, read_provenance
 
 M = "tiny_muscle"
 CONTRACT = {
@@ -114,8 +114,8 @@ def test_full_run_numbers_are_the_physics(finished):
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
     # the rig sized to the tiny muscle (hw.scale_rig): its linear encoder's step scales with
     # the muscle's length scale F_max / k_SE
-    from qrmuscle.config import rig_values
-    from qrmuscle.rig import Rig, scale_to_muscle
+    from qrmuscle.checks.config import rig_values
+    from qrmuscle.rig.emulator import Rig, scale_to_muscle
 
     sized = scale_to_muscle(Rig.from_config(rig_values(cfg["hw"]["rig"])), F,
                             cfg["muscles"][M]["k_SE_N_m"], par["D_PDE_max_N_s_m"])

@@ -21,12 +21,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from qrmuscle import extract_common, extract_sim, fit, protocols
-from qrmuscle.benchmark import _qrm_rhs_float, _scalar_constants, reference_vmax_m_s
-from qrmuscle.config import qrf_forces_N
-from qrmuscle.pipeline import muscle_from_row, parameters_row
-from qrmuscle.records import qrf_trajectory_table, qrm_event_table, qrm_trajectory_table
-from qrmuscle.theory import G_M_S2, hyperbola_residual, hyperbola_velocity_m_s
+from qrmuscle.analysis import extract_common, extract_sim, fit
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.studies.benchmark import _qrm_rhs_float, _scalar_constants, reference_vmax_m_s
+from qrmuscle.protocols.quick_release import qrf_forces_N
+from qrmuscle.protocols.build import muscle_from_row, parameters_row
+from qrmuscle.data.records import qrf_trajectory_table, qrm_event_table, qrm_trajectory_table
+from qrmuscle.physics.theory import G_M_S2, hyperbola_residual, hyperbola_velocity_m_s
 
 CFG = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "config.yaml")
                      .read_text())

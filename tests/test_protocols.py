@@ -9,7 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
-from qrmuscle import model, protocols, theory
+from qrmuscle.physics import model, theory
+from qrmuscle.protocols import quick_release as protocols
 
 F_MAX, A_HILL, B_HILL, K_SE, G = 13.39, 2.68, 0.0416, 2401.0, 9.81
 T_RELEASE = 3.0

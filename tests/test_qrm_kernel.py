@@ -6,10 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qrmuscle import benchmark, protocols, qrm_kernel, sweep
-from qrmuscle.integrate import solve_batch
-from qrmuscle.pipeline import muscle_from_row, parameters_row
-from qrmuscle.theory import G_M_S2, hyperbola_velocity_m_s
+from qrmuscle.numerics import qrm_kernel
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.studies import benchmark, sweep
+from qrmuscle.numerics.integrate import solve_batch
+from qrmuscle.protocols.build import muscle_from_row, parameters_row
+from qrmuscle.physics.theory import G_M_S2, hyperbola_velocity_m_s
 
 RAT = {"F_max_N": 13.39, "hill_A_N": 2.68, "hill_B_m_s": 0.0416, "kappa_v": 0.0,
        "k_SE_N_m": 2401.0}

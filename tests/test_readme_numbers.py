@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from qrmuscle.artefacts import read_parquet
-from qrmuscle.report_format import markdown_body
+from qrmuscle.io.artefacts import read_parquet
+from qrmuscle.report.report_format import markdown_body
 
 from pipeline_helpers import REPO, default_config, make_workdir, snakemake
 
@@ -77,7 +77,7 @@ def test_calibration_doc_search_numbers_are_the_csvs():
     assert f"| {len(s1)} | {s1['loss'].min():.2f} |" in row
     assert f"| {len(s2)} | {s2['loss'].min():.2f} |" in row
     assert f"No point of the {len(s1) + len(s2)} evaluations met both D bands" in doc
-    from qrmuscle.calibrate import TARGETS
+    from qrmuscle.rig.calibrate import TARGETS
 
     both = pd.concat([s1, s2])
     in_d = [both[f"{ds}_D_PDE_max_N_s_m"].between(*TARGETS[f"{ds}_D_PDE_max_N_s_m"][1:])
@@ -86,7 +86,7 @@ def test_calibration_doc_search_numbers_are_the_csvs():
     # stage 2 starts at stage 1's best point, rerun with the full repeats
     first = s2.iloc[0]
     assert f"scored {first['loss']:.2f}" in doc
-    from qrmuscle.calibrate import rank
+    from qrmuscle.rig.calibrate import rank
 
     best = min(s2.to_dict("records"), key=rank)
     n_in = -rank(best)[0]
@@ -97,7 +97,7 @@ def test_calibration_doc_search_numbers_are_the_csvs():
 def test_calibration_doc_second_pass_tables_are_the_shipped_logs():
     """The second pass's search, sensitivity and ablation tables of docs/calibration.md are
     rendered from the CSVs shipped beside it (copies of the calibrate target's artefacts)."""
-    from qrmuscle.readme_numbers import calibration_blocks
+    from qrmuscle.report.readme_numbers import calibration_blocks
 
     doc = (REPO / "docs" / "calibration.md").read_text()
     blocks = calibration_blocks(REPO / "docs" / "calibration")
@@ -128,7 +128,7 @@ def beyond_run(readme_run):
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
     """Every number of the README's beyond section, rendered from a fresh run's artefacts at
     its printed precision, stands in the README (a stale or typed number fails)."""
-    from qrmuscle.readme_numbers import beyond_numbers
+    from qrmuscle.report.readme_numbers import beyond_numbers
 
     text = (REPO / "README.md").read_text()
     section = text[text.index("## Beyond the paper"):text.index("## Performance")]
@@ -143,7 +143,7 @@ def structure_run(readme_run):
 
 
 def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
-    from qrmuscle.readme_numbers import structure_numbers
+    from qrmuscle.report.readme_numbers import structure_numbers
 
     nums = structure_numbers(structure_run)
     readme = " ".join((REPO / "README.md").read_text().split())

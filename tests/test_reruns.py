@@ -16,14 +16,14 @@ from pathlib import Path
 import pytest
 
 from pipeline_helpers import REPO, make_workdir, planned_jobs, snakemake
-from qrmuscle.artefacts import read_provenance
-from qrmuscle.sources import module_closure, script_source_sha256
+from qrmuscle.io.artefacts import read_provenance
+from qrmuscle.io.sources import all_modules, module_closure, script_source_sha256
 
 M = "tiny_muscle"
 GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org",
        "-c", "commit.gpgsign=false"]
 
-# Rules of the tiny run (it has no external datasets) whose script reaches qrmuscle.figures
+# Rules of the tiny run (it has no external datasets) whose script reaches qrmuscle.report.figures
 # (plot_figure.py, beyond_figure.py), and the manifest, whose inputs (the re-drawn PNGs, their
 # provenance) change.
 FIGURE_EDIT = {"fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectories",
@@ -82,7 +82,8 @@ def _plan(repo, wd, env) -> set:
 
 
 class _Appended:
-    """Append a harmless function to a library module of the copy; restore it afterwards."""
+    """Append a harmless function to a library module of the copy (``module``: its path in the
+    package without .py); restore it afterwards."""
 
     def __init__(self, repo: Path, module: str):
         self.path = repo / "workflow" / "qrmuscle" / f"{module}.py"
@@ -112,8 +113,8 @@ def test_clean_commit_is_recorded_clean_with_each_rules_source_digest(clean_run)
     assert par == script_source_sha256(scripts / "derive_parameters.py", package)
     assert fig == script_source_sha256(scripts / "plot_figure.py", package)
     assert par != fig
-    assert "qrmuscle.figures" in module_closure(scripts / "plot_figure.py", package)
-    assert "qrmuscle.figures" not in module_closure(scripts / "derive_parameters.py", package)
+    assert "qrmuscle.report.figures" in module_closure(scripts / "plot_figure.py", package)
+    assert "qrmuscle.report.figures" not in module_closure(scripts / "derive_parameters.py", package)
 
 
 def test_a_finished_run_has_nothing_to_do(clean_run):
@@ -123,7 +124,7 @@ def test_a_finished_run_has_nothing_to_do(clean_run):
 
 def test_a_theory_edit_reruns_derive_parameters_and_what_follows(clean_run):
     repo, wd, env, _ = clean_run
-    with _Appended(repo, "theory"):
+    with _Appended(repo, "physics/theory"):
         assert _plan(repo, wd, env) == THEORY_EDIT
     assert _plan(repo, wd, env) == set()  # content, not mtime: the restored file reruns nothing
 
@@ -133,7 +134,7 @@ def test_a_figures_edit_reruns_the_figures_only_and_records_a_dirty_tree(clean_r
     sim = wd / "results" / M / "sim" / "qrm_points.parquet"
     fig = wd / "results" / M / "figures" / "fig7_kappa.png"
     sim_bytes, fig_source = sim.read_bytes(), read_provenance(fig)["source_sha256"]
-    with _Appended(repo, "figures"):
+    with _Appended(repo, "report/figures"):
         jobs = _plan(repo, wd, env)
         assert jobs == FIGURE_EDIT
         assert not [r for r in jobs if r.startswith(NO_FIGURE_RERUN)], jobs
@@ -199,16 +200,57 @@ def test_the_digest_follows_imports_transitively_and_nothing_else(tmp_path):
         "b.py": "def g():\n    from . import c  # function-local: still a dependency\n",
         "c.py": "import numpy\n",
         "unused.py": "x = 1\n",
-        "mock.py": "from .unused import x\n",  # the debugging fallback: never a dependency
+        "io/__init__.py": "",
+        "io/mock.py": "from ..unused import x\n",  # the debugging fallback: never a dependency
     }
+    (pkg / "io").mkdir()
     for name, text in files.items():
         (pkg / name).write_text(text)
     script = tmp_path / "script.py"
-    script.write_text("import os\nfrom qrmuscle.a import g\nfrom qrmuscle.mock import x\n")
-    assert module_closure(script, pkg) == ["qrmuscle", "qrmuscle.a", "qrmuscle.b", "qrmuscle.c"]
+    script.write_text("import os\nfrom qrmuscle.a import g\nfrom qrmuscle.io.mock import x\n")
+    # qrmuscle.io is its __init__, which importing qrmuscle.io.mock runs
+    assert module_closure(script, pkg) == ["qrmuscle", "qrmuscle.a", "qrmuscle.b", "qrmuscle.c",
+                                           "qrmuscle.io"]
     before = script_source_sha256(script, pkg)
     (pkg / "unused.py").write_text("x = 2\n")
-    (pkg / "mock.py").write_text("x = 3\n")
+    (pkg / "io" / "mock.py").write_text("x = 3\n")
     assert script_source_sha256(script, pkg) == before
     (pkg / "c.py").write_text("import numpy\n\n\ndef h():\n    return 1\n")
     assert script_source_sha256(script, pkg) != before
+
+
+def test_the_digest_follows_imports_across_subpackages(tmp_path):
+    """Relative imports between subpackages (``from ..physics import theory``), absolute ones
+    into a subpackage, and the package ``__init__``s that importing runs: all dependencies; a
+    module of another subpackage that is not reached is none."""
+    pkg = tmp_path / "qrmuscle"
+    files = {
+        "__init__.py": "__version__ = '1'\n",
+        "physics/__init__.py": '"""Physics."""\n',
+        "physics/theory.py": "G = 9.81\n",
+        "physics/model.py": "from .theory import G\n",
+        "numerics/__init__.py": "",
+        "numerics/integrate.py": "x = 1\n",
+        "analysis/__init__.py": "",
+        "analysis/fit.py": "from ..physics import model\n\n\ndef f():\n"
+                           "    from qrmuscle.physics.theory import G  # absolute, local\n",
+        "analysis/other.py": "from ..numerics.integrate import x\n",
+    }
+    for name, text in files.items():
+        (pkg / name).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / name).write_text(text)
+    script = tmp_path / "script.py"
+    script.write_text("from qrmuscle.analysis.fit import f\n")
+    assert module_closure(script, pkg) == [
+        "qrmuscle", "qrmuscle.analysis", "qrmuscle.analysis.fit", "qrmuscle.physics",
+        "qrmuscle.physics.model", "qrmuscle.physics.theory"]
+    before = script_source_sha256(script, pkg)
+    (pkg / "numerics" / "integrate.py").write_text("x = 2\n")
+    (pkg / "analysis" / "other.py").write_text("y = 1\n")
+    assert script_source_sha256(script, pkg) == before
+    (pkg / "physics" / "__init__.py").write_text('"""Physics, edited."""\n')
+    assert script_source_sha256(script, pkg) != before
+    assert all_modules(pkg) == [
+        "qrmuscle", "qrmuscle.analysis", "qrmuscle.analysis.fit", "qrmuscle.analysis.other",
+        "qrmuscle.numerics", "qrmuscle.numerics.integrate", "qrmuscle.physics",
+        "qrmuscle.physics.model", "qrmuscle.physics.theory"]

@@ -15,8 +15,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from qrmuscle import extract_recordings, protocols, rig, theory
-from qrmuscle.artefacts import read_parquet, sha256_file, write_parquet
+from qrmuscle.analysis import extract_recordings
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.rig import emulator as rig
+from qrmuscle.io.artefacts import read_parquet, sha256_file, write_parquet
 
 REPO = Path(__file__).resolve().parents[1]
 F_MAX, K_SE = 13.39, 2401.0

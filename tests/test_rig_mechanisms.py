@@ -17,7 +17,9 @@ import pytest
 import rig_reference as rr
 from test_rig import IDEAL, at_1kHz, model_vmax
 
-from qrmuscle import extract_recordings, protocols, rig
+from qrmuscle.analysis import extract_recordings
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.rig import emulator as rig
 
 F_AE = 13.39
 MECHANISMS_ON = {

@@ -10,10 +10,11 @@ import pytest
 import yaml
 
 from pipeline_helpers import REPO, make_workdir, snakemake
-from qrmuscle import structure as S
-from qrmuscle.external import ExternalDataError, analyse, load_all, load_dataset
-from qrmuscle.integrate import solve_batch
-from qrmuscle.theory import G_M_S2, derive_pde_parameters, hill_A_N, hill_B_m_s
+from qrmuscle.analysis import structure as S
+from qrmuscle.analysis.datasets import analyse
+from qrmuscle.data.external import ExternalDataError, load_all, load_dataset
+from qrmuscle.numerics.integrate import solve_batch
+from qrmuscle.physics.theory import G_M_S2, derive_pde_parameters, hill_A_N, hill_B_m_s
 
 CFG = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
 CHECKED = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "hill_A_N", "hill_B_m_s")
@@ -217,7 +218,7 @@ def _nonlinear_se_recordings(F_max, D, R, c_N_m2, masses, rng, t_end=1.0):
 
 
 def test_a_nonlinear_serial_element_is_reported_as_a_mismatch(tmp_path):
-    from qrmuscle.figures_structure import summary_sentence
+    from qrmuscle.report.figures_structure import summary_sentence
 
     rec = _nonlinear_se_recordings(20.0, 416.7, 0.2, 6e5, [0.2, 0.5, 0.8, 1.1, 1.4],
                                    np.random.default_rng(8))
@@ -240,7 +241,7 @@ def test_qrf_points_cannot_see_k_se_and_recover_d_r(tmp_path):
     not determined (NaN); D and R come back from repeated noisy points."""
     import pandas as pd
 
-    from qrmuscle.theory import hyperbola_velocity_m_s
+    from qrmuscle.physics.theory import hyperbola_velocity_m_s
 
     theta = _theta(13.39, 2.68, 0.0416, 2401.0)
     rng = np.random.default_rng(2)
@@ -337,7 +338,7 @@ def test_fv_trajectories_with_time_recover_the_default_muscle():
 def test_snakemake_recovers_the_shipped_known_answer_dataset(tmp_path):
     """data/external/example_model_qrm through `snakemake`: D, R, k_SE, A, B within 5 % of
     the values its README states and inside the artefact's 95 % intervals."""
-    from qrmuscle.artefacts import read_parquet, read_provenance
+    from qrmuscle.io.artefacts import read_parquet, read_provenance
 
     wd = make_workdir(tmp_path / "wd")
     src = REPO / "data" / "external" / "example_model_qrm"

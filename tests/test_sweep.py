@@ -9,8 +9,10 @@ import pandas as pd
 import pytest
 
 from pipeline_helpers import make_workdir, planned_jobs, snakemake, tiny_config
-from qrmuscle import benchmark, protocols, sweep, theory
-from qrmuscle.artefacts import read_parquet, read_provenance
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.studies import benchmark, sweep
+from qrmuscle.io.artefacts import read_parquet, read_provenance
 
 F_MAX, K_SE, G = 13.39, 2401.0, theory.G_M_S2
 

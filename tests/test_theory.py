@@ -6,7 +6,7 @@ Haeufle et al. (2012), J. Bionic Eng. 9:211-223.  Tension positive, shortening n
 import numpy as np
 import pytest
 
-from qrmuscle import model, theory
+from qrmuscle.physics import model, theory
 
 # Paper values, Sect. 2.2 (rat gastrocnemius, "Animal 1" of Ref. [12]).
 F_MAX = 13.39

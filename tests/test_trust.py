@@ -15,12 +15,14 @@ import pytest
 import yaml
 
 from pipeline_helpers import REPO, SNAKEMAKE, make_workdir, planned_jobs, snakemake, tiny_config
-from qrmuscle import extract_common, extract_sim, protocols, theory
-from qrmuscle.artefacts import (
+from qrmuscle.analysis import extract_common, extract_sim
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.io.artefacts import (
     SCHEMA_VERSIONS, canonical_json, read_parquet, read_provenance, sha256_bytes, sha256_file,
 )
-from qrmuscle.pipeline import geometry_from, muscle_from_row, parameters_row
-from qrmuscle.protocols import SimulationError, Solver
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, parameters_row
+from qrmuscle.protocols.quick_release import SimulationError, Solver
 
 M = "tiny_muscle"
 NOT_ARTEFACTS = ("logs", "benchmarks")

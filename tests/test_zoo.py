@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from qrmuscle import zoo
+from qrmuscle.studies import zoo
 
 
 def _artefacts(root, muscle):

@@ -1,5 +1,6 @@
 """Compare two results/ trees: every Parquet table's data (NaN-aware, exact, provenance
-metadata ignored) and every PNG's pixels (text chunks, which carry provenance, ignored).
+metadata ignored) and every PNG's pixels (text chunks, which carry provenance, ignored); the
+manifest by its paths and rules (its file hashes include provenance).
 
     python tools/compare_results.py OLD/results NEW/results [--allow-new-columns]
 
@@ -16,6 +17,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
+
+
+# The manifest's columns that hash each artefact's file bytes, provenance included (the source
+# digest, the dirty flag): a change of code or commit alone changes them, so they are provenance;
+# the files' data is compared file by file.  Its paths and rules are compared.
+MANIFEST_FILE_HASHES = ["sha256", "bytes"]
 
 
 def _table(path: Path) -> pd.DataFrame:
@@ -41,6 +48,8 @@ def compare(old: Path, new: Path, allow_new_columns: bool = False) -> list[str]:
     for p in sorted(a & b):
         if p.suffix == ".parquet":
             x, y = _table(old / p), _table(new / p)
+            if p.name == "manifest.parquet":  # its sha256 and bytes hash each artefact's whole
+                x, y = (d.drop(columns=MANIFEST_FILE_HASHES) for d in (x, y))  # file: provenance
             if allow_new_columns:
                 y = y[[c for c in y.columns if c in x.columns]]
             try:

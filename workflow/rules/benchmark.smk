@@ -2,7 +2,7 @@
 # QR_M sweep (scatter `sweep_chunk` -> gather `sweep_gather`) and the rules that stay on the
 # submitting host under a cluster executor (docs/performance.md).
 
-from qrmuscle.sweep import (  # noqa: E402
+from qrmuscle.studies.sweep import (  # noqa: E402
     SWEEP_KEYS,
     sweep_chunk_files,
     sweep_settings,

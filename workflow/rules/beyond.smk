@@ -4,7 +4,7 @@
 # Few, larger jobs: each job's interpreter start-up costs about as much as its work.
 
 
-from qrmuscle.beyond import targets as beyond_targets  # noqa: E402
+from qrmuscle.studies.beyond import targets as beyond_targets  # noqa: E402
 
 
 wildcard_constraints:

@@ -8,19 +8,19 @@ from snakemake.utils import validate
 
 # The library must be this checkout's (installed by `pip install -e .`), never another one's.
 try:
-    import qrmuscle.sources
+    import qrmuscle.io.sources
 except ImportError as e:
     raise WorkflowError(
         f"cannot import this workflow's library qrmuscle ({e}); install it into this "
         f"environment (from {workflow.basedir}: pip install -e .)"
     )
-_mismatch = qrmuscle.sources.checkout_mismatch(
+_mismatch = qrmuscle.io.sources.checkout_mismatch(
     Path(workflow.basedir) / "workflow" / "qrmuscle"
 )
 if _mismatch:
     raise WorkflowError(_mismatch)
 
-from qrmuscle.config import (
+from qrmuscle.checks.config import (
     canonical_order,
     check_config,
     muscle_force_min_N,
@@ -104,7 +104,7 @@ def all_outputs():
 
 def add_source_digests(workflow):
     """Give each code-running rule a `source_sha256` param, the digest of the library modules
-    its script imports, transitively (qrmuscle.sources).  Params are one of Snakemake's default
+    its script imports, transitively (qrmuscle.io.sources).  Params are one of Snakemake's default
     rerun triggers, so a changed module reruns exactly the rules whose code reaches it; the
     scripts record the digest in their artefacts' provenance.  `run:`/`shell:` rules (and a
     script path computed per job) get the whole package's digest; rules that run nothing
@@ -113,11 +113,13 @@ def add_source_digests(workflow):
     for r in workflow.rules:
         if isinstance(r.script or r.notebook, str):
             base = Path(r.basedir.get_path_or_uri(secret_free=True))
-            digest = qrmuscle.sources.script_source_sha256(
+            digest = qrmuscle.io.sources.script_source_sha256(
                 base / (r.script or r.notebook)
             )
         elif r.script or r.notebook or r.shellcmd or (r.run_func and not r.norun):
-            digest = qrmuscle.sources.source_sha256(qrmuscle.sources.all_modules())
+            digest = qrmuscle.io.sources.source_sha256(
+                qrmuscle.io.sources.all_modules()
+            )
         else:
             continue
         r.set_params(source_sha256=digest)

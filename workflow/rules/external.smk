@@ -3,8 +3,8 @@
 # read and validated here, while the workflow is parsed: a bad one stops snakemake, naming
 # dataset, file, column and row, before any job runs.
 
-from qrmuscle import external as _external  # noqa: E402
-from qrmuscle import structure as _structure  # noqa: E402
+from qrmuscle.data import external as _external  # noqa: E402
+from qrmuscle.analysis import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
 EXTERNAL_STRUCTURE = [n for n in sorted(EXTERNAL) if EXTERNAL[n].structure]

@@ -1,9 +1,9 @@
 """Rule benchmark: batched DOPRI5 vs a solve_ivp loop on QR_M conditions (docs/performance.md)."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.benchmark import format_table, run_benchmark, speedups
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.studies.benchmark import format_table, run_benchmark, speedups
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "benchmark")
 log = setup(snakemake)

@@ -3,12 +3,12 @@ emulation per controller rate (study `design` in `all`, `design_full` on demand)
 
 import pandas as pd
 
-from qrmuscle import design
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.config import rig_values
-from qrmuscle.pipeline import geometry_from, muscle_from_row
-from qrmuscle.rig import Rig, scale_to_muscle
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.studies import design
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.checks.config import rig_values
+from qrmuscle.protocols.build import geometry_from, muscle_from_row
+from qrmuscle.rig.emulator import Rig, scale_to_muscle
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(
     globals(), "beyond_design", muscle="rat_gastrocnemius", study="design"

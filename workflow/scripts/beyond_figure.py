@@ -2,9 +2,9 @@
 
 import matplotlib.pyplot as plt
 
-from qrmuscle import figures_beyond
-from qrmuscle.artefacts import read_parquet, write_png
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.report import figures_beyond
+from qrmuscle.io.artefacts import read_parquet, write_png
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "beyond_figures", muscle="rat_gastrocnemius")
 log = setup(snakemake)

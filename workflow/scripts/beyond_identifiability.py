@@ -3,9 +3,9 @@ QR_F, QR_M and both, on seeded noisy simulated data and on the emulated rig's po
 
 import pandas as pd
 
-from qrmuscle import identifiability as idf
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.studies import identifiability as idf
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "beyond_identifiability", muscle="rat_gastrocnemius")
 log = setup(snakemake)

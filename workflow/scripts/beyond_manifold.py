@@ -1,10 +1,10 @@
 """Rule beyond_manifold: quick releases against a mass plus a constant force (the states in
 between the isotonic and the spring-mass limits); operating points at v_max."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.manifold import simulate_manifold
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.studies.manifold import simulate_manifold
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "beyond_manifold", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -8,10 +8,10 @@ writes the sensitivity of every target to every searched value at the result
 import pandas as pd
 import yaml
 
-from qrmuscle import calibrate
-from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet
-from qrmuscle.config import rig_values
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.rig import calibrate
+from qrmuscle.io.artefacts import atomic_write_text, read_parquet, write_parquet
+from qrmuscle.checks.config import rig_values
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "calibrate_rig", muscle="rat_gastrocnemius")
 log = setup(snakemake)

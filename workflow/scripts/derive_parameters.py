@@ -1,8 +1,8 @@
 """Rule derive_parameters: Hill constants -> R_PDE, D_PDE,max (Eqs. 11-12)."""
 
-from qrmuscle.artefacts import write_parquet
-from qrmuscle.pipeline import parameters_row
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import write_parquet
+from qrmuscle.protocols.build import parameters_row
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "derive_parameters", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -3,11 +3,12 @@ run once per report seed (hw.seeds, all seeds advanced together; column ``seed``
 
 import numpy as np
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.config import qrf_forces_N, rig_values
-from qrmuscle.pipeline import geometry_from, muscle_from_row
-from qrmuscle.rig import Rig, qrf_sweep, qrm_sweep, scale_to_muscle
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.checks.config import rig_values
+from qrmuscle.protocols.quick_release import qrf_forces_N
+from qrmuscle.protocols.build import geometry_from, muscle_from_row
+from qrmuscle.rig.emulator import Rig, qrf_sweep, qrm_sweep, scale_to_muscle
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "emulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)

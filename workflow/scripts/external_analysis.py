@@ -5,10 +5,11 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from qrmuscle import figures
-from qrmuscle.artefacts import write_parquet, write_png
-from qrmuscle.external import analyse, load_dataset
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.report import figures
+from qrmuscle.io.artefacts import write_parquet, write_png
+from qrmuscle.analysis.datasets import analyse
+from qrmuscle.data.external import load_dataset
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "external_analysis_kappa", dataset="example_rig_qrm")
 log = setup(snakemake)

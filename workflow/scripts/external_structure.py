@@ -5,11 +5,11 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from qrmuscle import structure
-from qrmuscle.artefacts import read_parquet, write_parquet, write_png
-from qrmuscle.external import load_dataset
-from qrmuscle.figures_structure import structure_figure, summary_sentence
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.analysis import structure
+from qrmuscle.io.artefacts import read_parquet, write_parquet, write_png
+from qrmuscle.data.external import load_dataset
+from qrmuscle.report.figures_structure import structure_figure, summary_sentence
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "external_structure", dataset="example_model_qrm")
 

@@ -1,14 +1,14 @@
 """Rules extract_hw_qrf, extract_hw_qrm: operating points from the rig's recordings only."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.extract_recordings import (
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.analysis.extract_recordings import (
     recordings_kappa_points,
     recordings_qrf_points,
     recordings_qrm_points,
 )
-from qrmuscle.rig import flag_points, negative_tension
-from qrmuscle.smk import prov, setup, snakemake_or_mock
-from qrmuscle.theory import hyperbola_residual
+from qrmuscle.rig.emulator import flag_points, negative_tension
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
+from qrmuscle.physics.theory import hyperbola_residual
 
 snakemake = snakemake_or_mock(globals(), "extract_hw_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)

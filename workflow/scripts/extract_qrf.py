@@ -1,8 +1,8 @@
 """Rule extract_qrf: QR_F operating points, the velocity t_eval_s after release."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.extract_sim import qrf_points
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.analysis.extract_sim import qrf_points
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "extract_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -1,8 +1,8 @@
 """Rule extract_qrm: v_max, F and kappa_v there, convergence points, kappa_v iso-points."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.extract_sim import kappa_points, qrm_points
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.analysis.extract_sim import kappa_points, qrm_points
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "extract_qrm", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -2,9 +2,9 @@
 hardware rows of fits.parquet pool every report seed), and to each report seed's hardware
 points alone (hw/seed_fits.parquet: the reproduction table's medians)."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.fit import fit_table, seed_fit_table
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.analysis.fit import fit_table, seed_fit_table
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "fit_hyperbolas", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -28,18 +28,18 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from qrmuscle.config import rig_values
-from qrmuscle.pipeline import (
+from qrmuscle.checks.config import rig_values
+from qrmuscle.protocols.build import (
     geometry_from,
     muscle_from_row,
     parameters_row,
     solver_from,
 )
-from qrmuscle.protocols import EVENT_VMAX, simulate_qrm
-from qrmuscle.records import qrm_trajectory_table
-from qrmuscle.rig import Rig, qrm_sweep
-from qrmuscle.structure import synthetic_qrm_recordings, write_recordings_dataset
-from qrmuscle.theory import derive_pde_parameters
+from qrmuscle.protocols.quick_release import EVENT_VMAX, simulate_qrm
+from qrmuscle.data.records import qrm_trajectory_table
+from qrmuscle.rig.emulator import Rig, qrm_sweep
+from qrmuscle.analysis.structure import synthetic_qrm_recordings, write_recordings_dataset
+from qrmuscle.physics.theory import derive_pde_parameters
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -242,7 +242,7 @@ def make_known_qrm_dataset(out: Path) -> dict:
 
 def make_timeless_dataset(out: Path) -> dict:
     """A mouse-sized model's QR_M (v, F) trajectories without time, with noise."""
-    from qrmuscle.structure import synthetic_fv_trajectories
+    from qrmuscle.analysis.structure import synthetic_fv_trajectories
 
     theta = _theta(TIMELESS)
     rng = np.random.Generator(np.random.PCG64(TIMELESS_SEED))

@@ -1,7 +1,7 @@
 """Rule manifest: path, sha256, bytes and making rule of every artefact of `all`."""
 
-from qrmuscle.artefacts import manifest_rows, provenance, write_parquet
-from qrmuscle.smk import setup, snakemake_or_mock, source_sha256
+from qrmuscle.io.artefacts import manifest_rows, provenance, write_parquet
+from qrmuscle.io.smk import setup, snakemake_or_mock, source_sha256
 
 snakemake = snakemake_or_mock(globals(), "manifest")
 log = setup(snakemake)

@@ -3,9 +3,9 @@ figure ``params.figure`` of the registry ``qrmuscle.figures.FIGURES``."""
 
 import matplotlib.pyplot as plt
 
-from qrmuscle import figures
-from qrmuscle.artefacts import read_parquet, write_png
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.report import figures
+from qrmuscle.io.artefacts import read_parquet, write_png
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "fig3_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)

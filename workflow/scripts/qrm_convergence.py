@@ -3,10 +3,10 @@ without the stop event; the state there against the kappa_v = 0 hyperbola (Eq. 7
 
 import numpy as np
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.protocols import qrm_convergence_at
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.protocols.quick_release import qrm_convergence_at
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "qrm_convergence", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -1,9 +1,9 @@
 """Rule report_tables: the parameters, fits and reproduction table of one muscle as HTML
 tables for the Snakemake report (each with its provenance in a trailing comment)."""
 
-from qrmuscle.artefacts import read_parquet, write_text_artefact
-from qrmuscle.report_format import html_table
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_text_artefact
+from qrmuscle.report.report_format import html_table
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "report_tables", muscle="rat_gastrocnemius")
 log = setup(snakemake)

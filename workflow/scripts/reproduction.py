@@ -1,16 +1,16 @@
 """Rule reproduction: SPEC section 6 numbers beside the pipeline's (Parquet and markdown), the
 hardware rows as medians over the report seeds; the per-seed table docs/calibration.md quotes."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet, write_text_artefact
-from qrmuscle.pipeline import muscle_from_row
-from qrmuscle.report_format import markdown, seed_table_markdown
-from qrmuscle.reproduction import (
+from qrmuscle.io.artefacts import read_parquet, write_parquet, write_text_artefact
+from qrmuscle.protocols.build import muscle_from_row
+from qrmuscle.report.report_format import markdown, seed_table_markdown
+from qrmuscle.report.reproduction import (
     qrf_check,
     reproduction_table,
     seed_isometric_N,
     seed_oscillations,
 )
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "reproduction", muscle="rat_gastrocnemius")
 log = setup(snakemake)

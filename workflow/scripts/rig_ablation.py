@@ -4,10 +4,10 @@ Part of the target `calibrate`, not of `all`."""
 
 import pandas as pd
 
-from qrmuscle import calibrate
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.config import rig_values
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.rig import calibrate
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.checks.config import rig_values
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "rig_ablation", muscle="rat_gastrocnemius")
 log = setup(snakemake)

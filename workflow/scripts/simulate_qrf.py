@@ -1,12 +1,12 @@
 """Rule simulate_qrf: isometric pre-phase, release, isotonic QR_F at each force against a load
 with a first-order force lag (qrf.load_bandwidth_Hz), integrated to t_eval_s (Eqs. 13, 14)."""
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.config import qrf_forces_N
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.protocols import lane_params, simulate_qrf
-from qrmuscle.records import qrf_trajectory_table
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.protocols.quick_release import qrf_forces_N
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.protocols.quick_release import lane_params, simulate_qrf
+from qrmuscle.data.records import qrf_trajectory_table
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "simulate_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)

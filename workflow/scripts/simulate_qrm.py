@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from qrmuscle.artefacts import read_parquet, write_parquet
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.protocols import simulate_qrm
-from qrmuscle.records import qrm_event_table, qrm_trajectory_table
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.protocols.quick_release import simulate_qrm
+from qrmuscle.data.records import qrm_event_table, qrm_trajectory_table
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
 
 snakemake = snakemake_or_mock(globals(), "simulate_qrm", muscle="rat_gastrocnemius")
 log = setup(snakemake)

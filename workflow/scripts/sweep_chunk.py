@@ -3,10 +3,10 @@
 import resource
 import time
 
-from qrmuscle.artefacts import atomic_write_text, read_parquet, write_parquet
-from qrmuscle.pipeline import geometry_from, muscle_from_row, solver_from
-from qrmuscle.smk import prov, setup, snakemake_or_mock
-from qrmuscle.sweep import chunk_masses_kg, qrm_sweep_points
+from qrmuscle.io.artefacts import atomic_write_text, read_parquet, write_parquet
+from qrmuscle.protocols.build import geometry_from, muscle_from_row, solver_from
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
+from qrmuscle.studies.sweep import chunk_masses_kg, qrm_sweep_points
 
 snakemake = snakemake_or_mock(globals(), "sweep_chunk", muscle="rat_gastrocnemius", chunk="0")
 log = setup(snakemake)

@@ -4,14 +4,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from qrmuscle.artefacts import (
+from qrmuscle.io.artefacts import (
     atomic_write_text,
     provenance,
     read_parquet,
     write_parquet,
 )
-from qrmuscle.smk import params_dict, setup, snakemake_or_mock, source_sha256
-from qrmuscle.sweep import gather
+from qrmuscle.io.smk import params_dict, setup, snakemake_or_mock, source_sha256
+from qrmuscle.studies.sweep import gather
 
 snakemake = snakemake_or_mock(globals(), "sweep_gather", muscle="rat_gastrocnemius")
 log = setup(snakemake)

@@ -1,0 +1,953 @@
+"""Interpret an experiment: the AE-PDE-SE structure of an external dataset (issue 13).
+
+The model's parameters theta = (D_PDE,max, R_PDE, k_SE, F_AE,max) are fitted (batched
+Levenberg-Marquardt least squares in ln theta, ``fit``) to what the dataset really has, by
+running the model itself inside the fit (simulation in the loop, Eqs. 13, 15 from the
+release state F_SE = F_AE,max, v_CE = 0):
+
+* QR_M ``recordings`` (time, y2, force): the whole recording after release, CE displacement
+  y2(t) - y2(0) and F_CE(t) (the velocity is the derivative of the displacement; the
+  displacement is what the encoder measures, its errors are independent sample to sample, a
+  differentiated velocity's are not, so chi^2 and the intervals stay honest);
+* QR_M ``fv_trajectories`` with time: v_CE(t) and F_CE(t);
+* QR_M ``fv_trajectories`` without time: errors in both variables, each (v, F) point's
+  distance to the model's F-v trajectory in noise units (orthogonal distance regression) on
+  the branch where the force falls monotonically;
+* QR_F points (any kind; ``datasets.analyse``'s points): velocity at its force, Eq. 13 with
+  F_SE = F_ext (Eq. 14; k_SE does not enter, its sensitivity is exactly zero).
+
+Every evaluation is one batched integration: the parameter sets of the residual and of its
+forward-difference Jacobian (of every trial step of the fit and of every profile-likelihood
+refit) are lanes of one ``integrate.solve_batch`` call, each lane integrated exactly as if it
+were alone.  Lanes are cheap, sequential calls are what costs.
+
+Noise (the residuals' weights) is estimated from the data alone, per run and channel, before
+the fit: the RMS of the residual of a local polynomial (Savitzky-Golay, order 4, 11 samples,
+exact for quintics so the smooth signal does not leak in) corrected by its projection
+factor, sigma = rms(x - SG x) / sqrt(1 - h0); floored at q/sqrt(12) for a quantised channel
+(q: its step) and at 1e-5 of the channel's range (noise-free synthetic data).
+
+Confidence intervals: 95 % profile likelihood.  For each quantity q (the four parameters
+and the implied isotonic Hill constants A, B of Eqs. 9-10 with kappa_v = 0) the other free
+parameters are refitted at fixed q (a batched Levenberg-Marquardt, all profiles as lanes) and
+the interval is where (chi^2(q) - chi^2_min) / chi^2_nu <= 1.96^2 (chi^2 scaled by the
+reduced chi^2, as lmfit's standard errors are), found by a secant on the signed root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ..physics import model
+from ..numerics.integrate import STATUS_FAILED, Events, solve_batch
+from ..protocols.quick_release import _se_switch_g, _switch_mode
+from ..physics.theory import G_M_S2, hill_A_N, hill_B_m_s
+
+PARAMETERS = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "F_max_N")
+QUANTITIES = PARAMETERS + ("hill_A_N", "hill_B_m_s")
+COLUMNS = ("parameter", "estimate", "stderr", "ci_low", "ci_high", "determined", "trusted")
+REDCHI_MAX = 2.0  # quality criterion: residual variance at most twice the data's own noise
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile; profile threshold Z95^2 = 3.84
+MIN_SAMPLES = 20  # per run after release: the noise estimate needs 11, the fit more
+SG_WINDOW, SG_ORDER = 11, 4
+REL_STEP = 1e-3  # forward-difference step in ln(theta)
+SOLVER_TOL = 1e-7  # rtol = atol: within 0.02 SE and 0.01 CI half-width of 1e-10 (tests)
+L_SE0_M = 0.05  # SE rest length: only an origin, cancels in every observable
+CI_MAX_SE = 20.0  # an interval edge beyond 20 Wald standard errors counts as unbounded
+PROFILE_CHI_TOL = 0.01  # profile refits: converged when chi^2 / redchi can fall < 0.01
+LINEAR_TOL = 0.05  # profile sides nearly linear within 5 %: one secant round
+FIT_MAX_ITER = 25  # batched calls of the main fit
+FIT_CHI_TOL = 0.01  # main fit converged: predicted chi^2 decrease < 0.01 reduced chi^2
+START_TOL = 1e-6  # start grid and sensitivities: ranking and zero tests only (0.03 sigma)
+PLANE_FINE_SAMPLES = 4001  # time-less data: model samples over 5 spring-mass periods
+
+
+class StructureError(ValueError):
+    """A dataset the structure fit cannot use; the message names dataset and file."""
+
+
+# --- noise -------------------------------------------------------------------------------
+
+
+def savgol_weights(window: int, order: int, deriv: int = 0) -> np.ndarray:
+    """Savitzky-Golay weights (sample units) of the ``deriv``-th derivative at the centre of
+    ``window`` samples: row ``deriv`` of the pseudo-inverse of the window's Vandermonde matrix
+    (the least-squares polynomial's coefficient), times deriv!.  Equal to
+    ``scipy.signal.savgol_coeffs(window, order, deriv, use="dot")`` without importing
+    scipy.signal (0.1-0.3 s per job)."""
+    x = np.arange(window, dtype=float) - window // 2
+    V = np.vander(x, order + 1, increasing=True)
+    return np.linalg.pinv(V)[deriv] * float(np.prod(np.arange(1, deriv + 1)))
+
+
+def noise_sd(x) -> float:
+    """Noise standard deviation of a uniformly sampled smooth signal plus white noise.
+
+    RMS of x minus its Savitzky-Golay smooth (order 4, 11 samples) over the interior
+    samples (residuals beyond 5 robust SD, i.e. kinks, left out), divided by sqrt(1 - h0)
+    (h0: the filter's centre weight; the residual of a projection has variance
+    sigma^2 (1 - h0)).  Floors: q/sqrt(12) where the channel is
+    quantised with step q (every change a multiple of its smallest change), and 1e-5 of the
+    channel's range.
+    """
+    x = np.asarray(x, dtype=float)
+    c = savgol_weights(SG_WINDOW, SG_ORDER)
+    h = SG_WINDOW // 2
+    s = np.convolve(x, c[::-1], mode="valid")
+    e = x[h:-h] - s
+    mad = 1.4826 * float(np.median(np.abs(e - np.median(e))))
+    if mad > 0:  # kinks (SE going slack, the release) are not noise: clip beyond 5 MAD-SD
+        e = e[np.abs(e) <= 5.0 * mad]
+    sd = float(np.sqrt(np.mean(e**2) / (1.0 - c[h])))
+    d = np.abs(np.diff(x))
+    d = d[d > 0]
+    floor = 1e-5 * float(np.ptp(x)) if x.size else 0.0
+    if d.size:
+        q = float(d.min())
+        ratio = d / q
+        if np.all(np.abs(ratio - np.round(ratio)) < 1e-3 * np.maximum(1.0, ratio)):
+            floor = max(floor, q / np.sqrt(12.0))
+    return max(sd, floor, np.finfo(float).tiny)
+
+
+# --- data -----------------------------------------------------------------------------------
+
+
+@dataclass
+class RunObs:
+    """One run's observations after release (arrays of equal length)."""
+
+    file: str
+    load: float  # mass_kg (QR_M) or F_ext_N (QR_F)
+    t: np.ndarray | None  # s after release (None: time-less trajectory)
+    channels: dict  # name -> (values, sigma); names: dy2_m, force_N, velocity_m_s
+
+
+def _after_release(df):
+    return df[df["time_s"] >= 0.0].reset_index(drop=True)
+
+
+def check_dataset(ds) -> None:
+    """Parse-time check that a dataset carries enough data for the structure fit.
+
+    Raises ``external.ExternalDataError`` naming dataset and file."""
+    from ..data.external import ExternalDataError
+
+    if ds.protocol == "qrf":
+        return  # QR_F: one point per run; the run count is checked by external.py
+    for r in ds.runs:
+        n = int(np.sum(r.data["time_s"] >= 0)) if "time_s" in r.data else len(r.data)
+        if n < MIN_SAMPLES:
+            where = "after the release (time_s >= 0)" if "time_s" in r.data else ""
+            raise ExternalDataError(
+                f"dataset '{ds.name}', file '{r.file}': {n} samples {where}; the structure fit "
+                f"(results/external/{ds.name}/structure.parquet) needs at least {MIN_SAMPLES} "
+                "per run".replace("  ", " "), ds.name, r.file)
+
+
+def observations(ds, points=None) -> list:
+    """The runs' observations with their noise (QR_F: from ``points``, the dataset's
+    extracted points table)."""
+    out = []
+    if ds.protocol == "qrf":
+        F = points["force_N"].to_numpy(float)
+        v = points["velocity_m_s"].to_numpy(float)
+        sd = _repeat_sd(points["F_ext_N"].to_numpy(float), v)
+        for i in range(len(points)):
+            out.append(RunObs(str(points["file"].iloc[i]), float(points["F_ext_N"].iloc[i]),
+                              None, {"force_N": (F[i:i + 1], np.nan),
+                                     "velocity_m_s": (v[i:i + 1], sd)}))
+        return out
+    for r in ds.runs:
+        d = r.data
+        if "time_s" not in d:
+            out.append(RunObs(r.file, r.load, None, {
+                "velocity_m_s": (d["velocity_m_s"].to_numpy(float),
+                                 noise_sd(d["velocity_m_s"])),
+                "force_N": (d["force_N"].to_numpy(float), noise_sd(d["force_N"]))}))
+            continue
+        post = _after_release(d)
+        if ds.kind == "recordings":
+            pre = d[d["time_s"] < 0.0]["y2_m"].to_numpy(float)[-50:]
+            y2_0 = float(np.mean(pre)) if pre.size >= 5 else float(post["y2_m"].iloc[0])
+            y2 = post["y2_m"].to_numpy(float)
+            ch = {"dy2_m": (y2 - y2_0, noise_sd(y2)),
+                  "force_N": (post["force_N"].to_numpy(float), noise_sd(post["force_N"]))}
+        else:
+            ch = {"velocity_m_s": (post["velocity_m_s"].to_numpy(float),
+                                   noise_sd(post["velocity_m_s"])),
+                  "force_N": (post["force_N"].to_numpy(float), noise_sd(post["force_N"]))}
+        out.append(RunObs(r.file, r.load, post["time_s"].to_numpy(float), ch))
+    return out
+
+
+def _repeat_sd(loads, v):
+    """Pooled within-load standard deviation of QR_F velocities (NaN without repeats)."""
+    ss, dof = 0.0, 0
+    for x in np.unique(loads):
+        g = v[loads == x]
+        if g.size > 1:
+            ss += float(np.sum((g - g.mean()) ** 2))
+            dof += g.size - 1
+    return float(np.sqrt(ss / dof)) if dof else np.nan
+
+
+# --- the model in the loop ----------------------------------------------------------------
+
+
+def _lane_params(thetas, loads):
+    """Per-lane parameters: set-major, each parameter set once per run."""
+    th = np.atleast_2d(thetas)
+    n = loads.size
+    p = {"D_PDE_max_N_s_m": np.repeat(th[:, 0], n), "R_PDE": np.repeat(th[:, 1], n),
+         "k_SE_N_m": np.repeat(th[:, 2], n), "F_max_N": np.repeat(th[:, 3], n),
+         "mass_kg": np.tile(loads, th.shape[0])}
+    m = p["mass_kg"].size
+    p.update(l_SE0_m=np.full(m, L_SE0_M), q_AE=np.ones(m), taut=np.ones(m))
+    return p
+
+
+def qrm_after_release(thetas, masses_kg, t_eval, tol=SOLVER_TOL):
+    """QR_M from the release state (SE force F_AE,max, CE at rest), Eqs. 13, 15, for S
+    parameter sets (rows D, R, k, F) and the masses: states (S, n_masses, n_t, 3) at t_eval
+    (integration state [y1, u, v2], u = F_SE while taut; the SE's slack kink is a located
+    event, as in protocols).  One batched integration."""
+    th = np.atleast_2d(np.asarray(thetas, dtype=float))
+    masses_kg = np.asarray(masses_kg, dtype=float)
+    p = _lane_params(th, masses_kg)
+    n = p["mass_kg"].size
+    y0 = np.column_stack([np.zeros(n), p["F_max_N"], np.zeros(n)])
+    ev = Events(fun=lambda t, y, p: _se_switch_g(y, p)[:, None], direction=(-1,),
+                terminal=(True,), on_terminal=_switch_mode)
+    res = solve_batch(model.rhs_qrm, 0.0, y0, float(t_eval[-1]), p, tol, tol, events=ev,
+                      t_eval=t_eval, max_steps=200_000)
+    if np.any(res.status == STATUS_FAILED):
+        bad = int(np.nonzero(res.status == STATUS_FAILED)[0][0])
+        raise StructureError(f"integration failed: {res.message[bad]}")
+    return res.y_eval.reshape(th.shape[0], masses_kg.size, len(t_eval), 3)
+
+
+class Problem:
+    """Weighted residuals of one dataset for batches of theta: (model - data) / sigma in the
+    time and QR_F modes, the signed noise-scaled distance of each (v, F) point to the
+    model's F-v trajectory in the time-less ``plane`` mode (errors in both variables)."""
+
+    def __init__(self, runs, mode, t_plane_s=None):
+        self.runs, self.mode = runs, mode  # mode: "time", "plane" or "qrf"
+        self.loads = np.array([r.load for r in runs])
+        self.n_evaluations = 0
+        self._last = None  # (theta of set 0, plane foot-point offsets) of the last call
+        if mode == "time":
+            self.t_eval = np.unique(np.concatenate([r.t for r in runs]))
+            self._idx = [np.searchsorted(self.t_eval, r.t) for r in runs]
+        elif mode == "plane":
+            t_fine_s, t_end_s = t_plane_s
+            self.t_eval = np.union1d(np.linspace(0.0, t_fine_s, PLANE_FINE_SAMPLES),
+                                     np.linspace(0.0, t_end_s, 1001))
+            self._branch = [_falling_branch(r.channels["force_N"][0],
+                                            r.channels["force_N"][1]) for r in runs]
+        parts, data, self._offsets, self.slices, n = [], [], [], [], 0
+        for i, r in enumerate(runs):
+            for name, (x, sd) in r.channels.items():
+                if mode in ("plane", "qrf") and name == "force_N":
+                    continue
+                if mode == "plane":  # one residual per point: its scaled distance
+                    x, sd = np.zeros(self._branch[i].size), 1.0
+                data.append(x)
+                parts.append(np.full(x.size, sd))
+                if name == "dy2_m":
+                    self._offsets.append(slice(n, n + x.size))
+                self.slices.append(slice(n, n + x.size))
+                n += x.size
+        self.sigma = np.concatenate(parts)
+        self._data = np.concatenate(data)  # the observables, in the order of sigma
+        self.n_obs = self.sigma.size
+        self.n_nuisance = len(self._offsets)  # one y2(0) offset per recorded run
+
+    def data_vector(self):
+        """The observed values the residuals compare with (built once, in ``__init__``;
+        zeros in the plane mode, whose residuals are distances)."""
+        return self._data
+
+    def total_sum_of_squares(self):
+        """Weighted spread of the data about their mean (the R^2 denominator); in the plane
+        mode the noise-scaled spread of the (v, F) points in both coordinates."""
+        if self.mode != "plane":
+            w = 1.0 / self.sigma**2
+            d = self._data
+            return float(np.sum(w * (d - np.average(d, weights=w)) ** 2))
+        tot = 0.0
+        for r, b in zip(self.runs, self._branch):
+            for x, sd in (r.channels["velocity_m_s"], r.channels["force_N"]):
+                tot += float(np.sum(((x[b] - x[b].mean()) / sd) ** 2))
+        return tot
+
+    def predict(self, thetas, tol=None):
+        """Model observables (S, n_obs) for S sets (time and QR_F modes)."""
+        th = np.atleast_2d(np.asarray(thetas, dtype=float))
+        self.n_evaluations += 1
+        if self.mode == "qrf":
+            F = np.concatenate([r.channels["force_N"][0] for r in self.runs])
+            p = {"q_AE": 1.0, "F_max_N": th[:, 3:4], "D_PDE_max_N_s_m": th[:, 0:1],
+                 "R_PDE": th[:, 1:2]}
+            return model.y1_rate_m_s(F[None, :], p)  # Eq. 13 with F_SE = F_ext (Eq. 14)
+        Y = qrm_after_release(th, self.loads, self.t_eval, tol or SOLVER_TOL)
+        k = th[:, 2][:, None]
+        out = []
+        for i, r in enumerate(self.runs):
+            y = Y[:, i]
+            j = self._idx[i]
+            for name in r.channels:
+                if name == "dy2_m":  # y2 = y1 + l_SE0 + u / k_SE (model.lengths_m)
+                    out.append(y[:, j, 0] - y[:, :1, 0] + (y[:, j, 1] - y[:, :1, 1]) / k)
+                elif name == "force_N":
+                    out.append(model.se_force_exact_N(y[:, j]))
+                else:
+                    out.append(y[:, j, 2])
+        return np.concatenate(out, axis=1)
+
+    def _plane_residuals(self, thetas, tol=None):
+        """Signed distances (S, n_obs) of the data's (v, F) points to the model's F-v
+        trajectory in noise units, d = |((v - v*)/sigma_v, (F - F*)/sigma_F)| at the nearest
+        point (v*, F*) of the trajectory (orthogonal distance regression: the maximum
+        likelihood of a point with Gaussian errors in both coordinates whose true position on
+        the curve is unknown), and the offsets (data - nearest point) in data units."""
+        th = np.atleast_2d(np.asarray(thetas, dtype=float))
+        self.n_evaluations += 1
+        Y = qrm_after_release(th, self.loads, self.t_eval, tol or SOLVER_TOL)
+        out, offs = [], []
+        for i, r in enumerate(self.runs):
+            b = self._branch[i]
+            (vd, sv), (Fd, sF) = r.channels["velocity_m_s"], r.channels["force_N"]
+            P = np.column_stack([vd[b] / sv, Fd[b] / sF])
+            d = np.empty((th.shape[0], b.size))
+            o = np.empty((th.shape[0], b.size, 2))
+            for s in range(th.shape[0]):
+                F = model.se_force_exact_N(Y[s, i])
+                stop = _model_curve_end(F, 5.0 * sF)
+                C = np.column_stack([Y[s, i, :stop, 2] / sv, F[:stop] / sF])
+                d[s], foot = _polyline_distance(P, C)
+                o[s] = (P - foot) * np.array([sv, sF])
+            out.append(d)
+            offs.append(o)
+        self._last = (th[0].copy(), np.concatenate([x[0] for x in offs]))
+        return np.concatenate(out, axis=1)
+
+    def plane_offsets(self, theta):
+        """(data - nearest model point) in data units (v m/s, F N) per plane point."""
+        if self._last is None or not np.array_equal(self._last[0], theta):
+            self._plane_residuals(theta)
+        return self._last[1]
+
+    def residuals(self, thetas, tol=None):
+        """(model - data) / sigma, (S, n_obs); plane mode: signed scaled distances.
+        ``tol``: the integrator's rtol = atol (default SOLVER_TOL).  Recordings: y2 at the
+        release is known only to the encoder's step (the held CE reads one constant value),
+        so each run's displacement carries a free offset, profiled out analytically (least
+        squares: the mean residual of the run's displacement samples, which share one
+        sigma)."""
+        if self.mode == "plane":
+            return self._plane_residuals(thetas, tol)
+        r = (self.predict(thetas, tol) - self.data_vector()) / self.sigma
+        for sl in self._offsets:
+            r[:, sl] -= r[:, sl].mean(axis=1, keepdims=True)
+        return r
+
+
+def _polyline_distance(P, C):
+    """Distance of each point P (n, 2) to the polyline C (m, 2) (both in noise units) and
+    the nearest point, signed by the side of the curve (left of its direction: +).  A coarse
+    search over every c-th vertex finds the neighbourhood, the exact segment projection
+    within +-2c vertices of it the distance."""
+    m = C.shape[0]
+    if m == 1:
+        diff = P - C[0]
+        return np.hypot(diff[:, 0], diff[:, 1]), np.broadcast_to(C[0], P.shape)
+    c = max(1, -(-m // 64))
+    coarse = C[::c]
+    jc = np.argmin(((P[:, None, :] - coarse[None]) ** 2).sum(axis=2), axis=1) * c
+    j = np.clip(jc[:, None] + np.arange(-2 * c, 2 * c + 1)[None], 0, m - 2)  # segments
+    a, e = C[j], C[j + 1] - C[j]  # (n, w, 2)
+    L2 = np.maximum((e**2).sum(axis=2), np.finfo(float).tiny)
+    u = np.clip(((P[:, None] - a) * e).sum(axis=2) / L2, 0.0, 1.0)
+    foot = a + u[..., None] * e
+    d2 = ((P[:, None] - foot) ** 2).sum(axis=2)
+    k = np.argmin(d2, axis=1)
+    rows = np.arange(P.shape[0])
+    f, seg = foot[rows, k], e[rows, k]
+    side = seg[:, 0] * (P[:, 1] - f[:, 1]) - seg[:, 1] * (P[:, 0] - f[:, 0])
+    return np.sqrt(d2[rows, k]) * np.where(side < 0, -1.0, 1.0), f
+
+
+def _falling_branch(F, sd):
+    """Indices of a time-less trajectory's monotone-falling-force branch: from the first
+    sample to the lowest force before the force first rises 3 noise SD above its running
+    minimum or falls to within 3 noise SD of zero (a slack SE: v is no function of F)."""
+    run_min = np.minimum.accumulate(F)
+    up = np.nonzero((F > run_min + 3.0 * sd) | (F <= 3.0 * sd))[0]  # rising, or SE slack
+    end = max(int(up[0]) if up.size else F.size, 1)
+    stop = int(np.argmin(F[:end])) + 1
+    return np.arange(stop)
+
+
+def _model_curve_end(F, margin_N):
+    """Samples of the model's trajectory the plane residuals compare with: up to where the
+    force, past its first minimum, has risen ``margin_N`` above it (the data's branch ends
+    at a noisy minimum, so the curve continues a little past the model's), or all."""
+    up = np.nonzero(np.diff(F) > 0)[0]
+    if not up.size:
+        return F.size
+    rise = np.nonzero(F[up[0]:] > F[up[0]] + margin_N)[0]
+    return int(up[0] + rise[0]) + 1 if rise.size else F.size
+
+
+# --- fitting ------------------------------------------------------------------------------
+
+
+def start_values(ds, points):
+    """Start theta: D, R from the linear Eq. 7 solution on the extracted points (the naive
+    hyperbola), k_SE from dataset.yaml or the spring-mass relation v_max = -(F - m g) /
+    sqrt(k m) (Eq. A11, median over runs), F_AE,max from dataset.yaml."""
+    from .fit import force_velocity, hyperbola_start
+
+    F_pts, v_pts = force_velocity(points)
+    D0, R0 = hyperbola_start(F_pts, v_pts, ds.F_max_N, (1e-9, 1e12), (0.01, 0.9))
+    if ds.k_SE_N_m is not None:
+        k0 = ds.k_SE_N_m
+    elif ds.protocol == "qrm":
+        m = points["mass_kg"].to_numpy(float)
+        k0 = float(np.median(((ds.F_max_N - m * G_M_S2) / points["v_max_m_s"]) ** 2 / m))
+    else:
+        k0 = 1000.0
+    return np.array([D0, R0, k0, ds.F_max_N])
+
+
+def bounds_of(theta0, F_data):
+    return {"D_PDE_max_N_s_m": (theta0[0] / 100.0, theta0[0] * 100.0), "R_PDE": (1e-3, 0.999),
+            "k_SE_N_m": (theta0[2] / 100.0, theta0[2] * 100.0),
+            "F_max_N": (0.5 * F_data, 2.0 * F_data)}
+
+
+def start_and_sensitivities(problem, theta0, bounds, k_known=False):
+    """One batched call: the sensitivities d r / d ln(theta) at the start (column norms, in
+    noise SD per 100 % change, and which are non-zero) and the best of a small grid around it
+    (D x 1/2..16: the naive QR_M hyperbola underestimates D_PDE,max; R x 1/2..2; k x 1/2..2
+    unless ``k_known``, k_SE_N_m given in dataset.yaml: 18 sets instead of 54, the grid's
+    lanes are most of its cost)."""
+    sets = [theta0] + [theta0 * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0)
+                       for j in range(4)]
+    lo = [bounds[n][0] for n in PARAMETERS]
+    hi = [bounds[n][1] for n in PARAMETERS]
+    for a in (1.0, 0.5, 2.0, 4.0, 8.0, 16.0):  # factor 1 first: ties (unseen k) keep the start
+        for b in (1.0, 0.5, 2.0):
+            for c in (1.0,) if k_known else (1.0, 0.5, 2.0):
+                th = theta0 * np.array([a, b, c, 1.0])
+                th[1] = min(th[1], 0.95)
+                sets.append(np.clip(th, lo, hi))
+    sets = np.array(sets)
+    r = problem.residuals(sets, tol=START_TOL)
+    J = (r[1:5] - r[0]).T / REL_STEP
+    norms = np.linalg.norm(J, axis=0)
+    seen = norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
+    chi = np.sum(r[5:] ** 2, axis=1)
+    return sets[5 + int(np.argmin(chi))], norms, seen
+
+
+def _jac_log(problem, theta, idx):
+    """Residuals at theta and d r / d ln(theta_j) for j in idx, one batched call."""
+    sets = [theta] + [theta * np.where(np.arange(4) == j, np.exp(REL_STEP), 1.0) for j in idx]
+    r = problem.residuals(np.array(sets))
+    return r[0], (r[1:] - r[0]).T / REL_STEP
+
+
+def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
+    """Least squares of the varied parameters in ln theta: Levenberg-Marquardt whose trial
+    steps are lanes of one batched call (with their forward-difference Jacobians): the LM
+    step at damping lambda and 10 lambda and the former lengthened x3 and x9 (a line search:
+    for a model that misfits the data, Gauss-Newton steps are much too short and plain LM
+    creeps; lmfit's trust region needed more than 25 sequential evaluations for the rig
+    example).  The best trial that lowers chi^2 is taken.  Converged (``success``) when the
+    Gauss-Newton model predicts a decrease of chi^2 below FIT_CHI_TOL of the reduced chi^2
+    (below 0.3 % of the profile threshold 3.84); no more than ``max_iter`` calls."""
+    idx = [j for j in range(4) if vary[j]]
+    lo = np.log([bounds[n][0] for n in PARAMETERS])[idx] + 1e-9
+    hi = np.log([bounds[n][1] for n in PARAMETERS])[idx] - 1e-9
+    nf = len(idx)
+    dof = max(problem.n_obs - nf - problem.n_nuisance, 1)
+    base = np.asarray(theta0, dtype=float).copy()
+
+    def theta_of(x):
+        th = np.tile(base, (x.shape[0], 1))
+        th[:, idx] = np.exp(x)
+        return th
+
+    def evaluate(xs):  # trial points and their Jacobian lanes: one batched call
+        sets = [theta_of(xs)] + [theta_of(xs + REL_STEP * np.eye(nf)[a]) for a in range(nf)]
+        r = problem.residuals(np.stack(sets, axis=1).reshape(-1, 4)).reshape(
+            xs.shape[0], nf + 1, -1)
+        J = (r[:, 1:] - r[:, :1]) / REL_STEP  # (trials, nf, n_obs)
+        return r[:, 0], np.swapaxes(J, 1, 2)
+
+    x = np.clip(np.log(base[idx]), lo, hi)
+    r, J = (a[0] for a in evaluate(x[None]))
+    chi, lam, calls, success = float(r @ r), 1e-3, 1, False
+    while calls < max_iter:
+        H, g = J.T @ J, J.T @ r
+        D = np.diag(np.diag(H) + 1e-12)
+        gn = -np.linalg.solve(H + lam * D, g)
+        if -(2.0 * g @ gn + gn @ H @ gn) <= FIT_CHI_TOL * chi / dof:
+            success = True
+            break
+        trials = [gn, 3.0 * gn, 9.0 * gn, -np.linalg.solve(H + 10.0 * lam * D, g)]
+        xs = np.clip(x + np.array(trials), lo, hi)
+        rt, Jt = evaluate(xs)
+        calls += 1
+        ct = np.sum(rt**2, axis=1)
+        ct[~np.isfinite(ct)] = np.inf
+        best = int(np.argmin(ct))
+        if ct[best] < chi:
+            x, r, J, chi = xs[best], rt[best], Jt[best], float(ct[best])
+            lam = lam * 10.0 if best == 3 else max(lam / 3.0, 1e-9)
+        else:
+            lam *= 100.0
+    est = theta_of(x[None])[0]
+    return {"estimate": est, "idx": idx, "r": r, "J_log": J, "chisqr": chi,
+            "success": success, "nfev": calls}
+
+
+def correlation_factor(problem, r, max_lag=20):
+    """Variance inflation of correlated residuals: per run and channel the long-run variance
+    ratio 1 + 2 sum_k (1 - k/(L+1)) rho_k (Bartlett weights, L = ``max_lag`` samples; Newey and
+    West 1987) of the weighted residuals in sample order, at least 1; averaged over channels
+    weighted by their sample counts.  Quantised slow phases and filtered sensors have
+    correlated errors; the intervals are widened by sqrt(factor)."""
+    if problem.mode == "qrf":
+        return 1.0
+    num, den = 0.0, 0
+    for sl in problem.slices:
+        e = r[sl] - r[sl].mean()
+        n = e.size
+        c0 = float(e @ e)
+        L = min(max_lag, n - 2)
+        if c0 <= 0 or L < 1:
+            continue
+        rho = np.array([float(e[:-k] @ e[k:]) / c0 for k in range(1, L + 1)])
+        f = 1.0 + 2.0 * float(np.sum((1.0 - np.arange(1, L + 1) / (L + 1)) * rho))
+        num += n * max(f, 1.0)
+        den += n
+    return num / den if den else 1.0
+
+
+# --- profile likelihood ---------------------------------------------------------------------
+
+
+def _theta_from(q, value, free_idx, x, theta_hat):
+    """theta (K, 4) of profile problems: quantity q fixed at ``value`` (K,), the free base
+    parameters ``free_idx`` at x (K, n_f); A and B are held through R = A/(A + F)
+    (Eq. 11) and D = F/(B (1 - R)) (Eq. 12, kappa_v = 0)."""
+    th = np.tile(theta_hat, (len(value), 1))
+    th[:, free_idx] = x
+    if q < 4:
+        th[:, q] = value
+    elif q == 4:  # hill_A_N
+        th[:, 1] = value / (value + th[:, 3])
+    else:  # hill_B_m_s
+        th[:, 0] = th[:, 3] / (value * (1.0 - th[:, 1]))
+    return th
+
+
+def _substituted(q):
+    return {4: 1, 5: 0}.get(q, q)  # the base parameter a profile of q replaces
+
+
+def quantity_values(theta):
+    th = np.atleast_2d(theta)
+    A = hill_A_N(th[:, 3], th[:, 1])  # Eq. 9
+    B = hill_B_m_s(th[:, 3], th[:, 0], th[:, 1], 0.0)  # Eq. 10, kappa_v = 0
+    return np.column_stack([th, A, B])
+
+
+def _log_gradients(theta, idx):
+    """d ln(q) / d ln(theta_j), (6, len(idx)): identity rows for the parameters, Eqs. 9-10
+    for A and B."""
+    R = theta[1]
+    G = np.zeros((6, 4))
+    G[:4, :4] = np.eye(4)
+    G[4, 1] = 1.0 / (1.0 - R)  # ln A = ln R - ln(1 - R) + ln F
+    G[4, 3] = 1.0
+    G[5, 0] = -1.0  # ln B = ln F - ln D - ln(1 - R)
+    G[5, 1] = R / (1.0 - R)
+    G[5, 3] = 1.0
+    return G[:, idx]
+
+
+def _batched_profiles(problem, specs, theta_hat, idx, bounds, cov_ln, G, chi_tol, n_iter=3):
+    """Refit the free parameters of every profile problem (q, value) at once (batched
+    Levenberg-Marquardt in ln theta), started on the Wald ellipsoid's conditional optimum
+    ln theta_hat + cov G_q^T / (G_q cov G_q^T) * ln(value / q_hat).  Stops early when no
+    problem's Gauss-Newton model predicts a chi^2 decrease above ``chi_tol`` (a profile
+    point's chi^2 too high by chi_tol moves its interval edge by chi_tol / (2 Z95 s^2) Wald
+    SE, s^2 the chi^2 scale).  Returns chi^2 per problem and the refitted theta."""
+    K = len(specs)
+    lo = np.log([bounds[n][0] for n in PARAMETERS])
+    hi = np.log([bounds[n][1] for n in PARAMETERS])
+    frees = [[j for j in idx if j != _substituted(q)] for q, _ in specs]
+    nf = len(frees[0])
+    qhat = quantity_values(theta_hat)[0]
+    x = np.empty((K, nf))
+    for i, (q, v) in enumerate(specs):
+        d = cov_ln @ G[q] / float(G[q] @ cov_ln @ G[q]) * np.log(v / qhat[q])
+        full = np.log(theta_hat)
+        full[idx] += d
+        x[i] = full[frees[i]]
+    lam = np.full(K, 1e-3)
+
+    def thetas(xx):
+        return np.vstack([_theta_from(q, np.array([v]), frees[i], np.exp(xx[i])[None],
+                                      theta_hat) for i, (q, v) in enumerate(specs)])
+
+    def evaluate(xx):
+        sets = [thetas(xx)]
+        for a in range(nf):
+            d = np.zeros_like(xx)
+            d[:, a] = REL_STEP
+            sets.append(thetas(xx + d))
+        S = np.stack(sets, axis=1).reshape(-1, 4)
+        r = problem.residuals(S).reshape(K, nf + 1, -1)
+        J = (r[:, 1:] - r[:, :1]) / REL_STEP  # (K, nf, n_obs)
+        return r[:, 0], J
+
+    r, J = evaluate(x)
+    chi = np.sum(r**2, axis=1)
+    for _ in range(n_iter):
+        if nf == 0:
+            break
+        H = np.einsum("kan,kbn->kab", J, J)
+        g = np.einsum("kan,kn->ka", J, r)
+        step = np.empty_like(x)
+        for i in range(K):
+            Hd = H[i] + lam[i] * np.diag(np.diag(H[i]) + 1e-12)
+            step[i] = -np.linalg.solve(Hd, g[i])
+        gain = -(2.0 * np.einsum("ka,ka->k", g, step)
+                 + np.einsum("ka,kab,kb->k", step, H, step))  # predicted chi^2 decrease
+        if np.all(gain <= chi_tol):
+            break
+        lo_f = np.array([lo[f] for f in frees])
+        hi_f = np.array([hi[f] for f in frees])
+        xt = np.clip(x + step, lo_f, hi_f)
+        rt, Jt = evaluate(xt)
+        ct = np.sum(rt**2, axis=1)
+        ok = np.isfinite(ct) & (ct < chi)
+        x[ok], r[ok], J[ok], chi[ok] = xt[ok], rt[ok], Jt[ok], ct[ok]
+        lam = np.where(ok, lam / 3.0, lam * 4.0)
+    return chi, thetas(x)
+
+
+def profile_intervals(problem, res, bounds, redchi):
+    """95 % profile-likelihood intervals of the six quantities (NaN where not found).
+
+    Signed root s(c) = +-sqrt((chi^2(q) - chi^2_min) / redchi) at q = q_hat exp(c se_ln q),
+    up to two secant rounds on s = +-1.96 starting from c = +-2 (Wald standard errors), every
+    profile refit of a round a lane of the same batched integration.  A side whose first
+    point brackets the root with a nearly linear profile (1.96 <= s(2) <= 2 (1 + LINEAR_TOL))
+    takes its edge from the secant through (0, 0) and (2, s(2)) and skips the second round
+    (error below 0.01 Wald SE for a profile of that curvature).  Returns per quantity
+    (low, high, status) with status "ok", "unbounded" (flat profile or edge beyond
+    CI_MAX_SE), "at bound" (the interval reaches a parameter bound) or "not varied".
+    """
+    theta = res["estimate"]
+    idx = res["idx"]
+    J = res["J_log"]
+    cov = np.linalg.pinv(J.T @ J) * redchi
+    G = _log_gradients(theta, idx)
+    se_ln = np.sqrt(np.clip(np.einsum("qa,ab,qb->q", G, cov, G), 0.0, None))
+    qhat = quantity_values(theta)[0]
+    active = [q for q in range(6) if _substituted(q) in idx and se_ln[q] > 0]
+    out = {q: (np.nan, np.nan, "not varied") for q in range(6)}
+    if not active:
+        return out, se_ln
+    chi0 = res["chisqr"]
+    sides = [(q, s) for q in active for s in (-1.0, 1.0)]
+    c_pts = {k: [(0.0, 0.0)] for k in sides}
+    at_bound = {k: False for k in sides}
+    c_next = {k: 2.0 for k in sides}
+    todo = list(sides)
+    for _round in range(2):
+        specs = [(q, qhat[q] * np.exp(s * c_next[(q, s)] * se_ln[q])) for q, s in todo]
+        chi, th = _batched_profiles(problem, specs, theta, idx, bounds, cov, G,
+                                    PROFILE_CHI_TOL * redchi)
+        for (q, s), c2, t in zip(todo, chi, th):
+            root = np.sqrt(max(c2 - chi0, 0.0) / redchi)
+            c_pts[(q, s)].append((c_next[(q, s)], root))
+            inside = all(bounds[n][0] * (1 + 1e-6) < t[j] < bounds[n][1] * (1 - 1e-6)
+                         for j, n in enumerate(PARAMETERS) if j in idx)
+            at_bound[(q, s)] = not inside
+            (ca, ra), (cb, rb) = c_pts[(q, s)][-2:]
+            slope = (rb - ra) / (cb - ca)
+            c_next[(q, s)] = cb + (Z95 - rb) / slope if slope > 1e-9 else np.inf
+            c_next[(q, s)] = float(np.clip(c_next[(q, s)], 0.2, CI_MAX_SE * 1.5))
+        todo = [k for k in todo if at_bound[k] or not (
+            Z95 <= c_pts[k][-1][1] <= c_pts[k][-1][0] * (1.0 + LINEAR_TOL))]
+        if not todo:
+            break
+    for q in active:
+        edges, status = [], "ok"
+        for s in (-1.0, 1.0):
+            (ca, ra), (cb, rb) = sorted(c_pts[(q, s)][-2:])
+            slope = (rb - ra) / (cb - ca) if cb != ca else 0.0
+            c = ca + (Z95 - ra) / slope if slope > 1e-9 else np.inf
+            if not np.isfinite(c) or c > CI_MAX_SE:
+                status = "unbounded"
+            elif at_bound[(q, s)] and c >= max(ca, cb) - 1e-9:
+                status = "at bound"
+            edges.append(qhat[q] * np.exp(s * c * se_ln[q]) if np.isfinite(c) else np.nan)
+        out[q] = (min(edges), max(edges), status)
+    return out, se_ln
+
+
+# --- the whole analysis -----------------------------------------------------------------------
+
+
+def mode_of(ds):
+    if ds.protocol == "qrf":
+        return "qrf"
+    return "time" if ds.kind == "recordings" or "time_s" in ds.columns else "plane"
+
+
+def make_problem(runs, mode, theta0):
+    """The fit's Problem of observations ``runs`` (``observations``) in ``mode``
+    (``mode_of``); time-less data: the model's time grid from the start theta0, fine over 5
+    spring-mass periods of the heaviest mass, coarse to 20 D/k."""
+    T = None
+    if mode == "plane":
+        period = 2 * np.pi * np.sqrt(np.max([r.load for r in runs]) / theta0[2])
+        T = (5.0 * period, max(20.0 * theta0[0] / theta0[2], 5.0 * period))
+    return Problem(runs, mode, T)
+
+
+def _fit_dataset(ds, points):
+    """Observations, model problem (mode, time grid), start values, sensitivities and the
+    least-squares fit of one dataset.  Returns (problem, res, bounds, vary, sens, noise_known)."""
+    mode = mode_of(ds)
+    runs = observations(ds, points)
+    noise_known = not (mode == "qrf" and not np.isfinite(runs[0].channels["velocity_m_s"][1]))
+    if not noise_known:  # QR_F without repeats: equal weights (1 mm/s), scale from the fit
+        for r in runs:
+            r.channels["velocity_m_s"] = (r.channels["velocity_m_s"][0], 1e-3)
+    free_F = bool(getattr(ds, "structure_free_F_max", False))
+    theta0 = start_values(ds, points)
+    bounds = bounds_of(theta0, ds.F_max_N)
+    problem = make_problem(runs, mode, theta0)
+    start, sens, seen = start_and_sensitivities(problem, theta0, bounds,
+                                                ds.k_SE_N_m is not None)
+    vary = [bool(seen[0]), bool(seen[1]), bool(seen[2]), bool(seen[3] and free_F)]
+    res = fit(problem, start, vary, bounds)
+    return problem, res, bounds, vary, sens, noise_known
+
+
+def _goodness(problem, res, bounds, vary, r_squared_min):
+    """n, p, reduced chi^2, weighted R^2 (y2 offsets profiled out), fit_quality and the
+    residual RMS in data units (all channels; plane mode: the offsets to the nearest model
+    point in v and F)."""
+    from .fit import fit_quality
+
+    n, p = problem.n_obs, len(res["idx"]) + problem.n_nuisance
+    redchi = res["chisqr"] / max(n - p, 1)
+    ss_res = res["chisqr"]  # weighted, with the y2 offsets profiled out
+    ss_tot = problem.total_sum_of_squares()
+    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
+    vb = {n_: (res["estimate"][j], *bounds[n_]) for j, n_ in enumerate(PARAMETERS) if vary[j]}
+    quality = fit_quality(res["success"], vb, n, p, r2, r_squared_min)
+    if problem.mode == "plane":
+        rms = float(np.sqrt(np.mean(problem.plane_offsets(res["estimate"]) ** 2)))
+    else:
+        rms = float(np.sqrt(np.mean((res["r"] * problem.sigma) ** 2)))
+    return n, p, redchi, r2, quality, rms
+
+
+def _undetermined_reason(name, status, determined, vary):
+    if name == "F_max_N" and not vary[3]:
+        return "not fitted: fixed at dataset.yaml F_max_N (structure_free_F_max: false)"
+    if status == "not varied":
+        return "zero sensitivity: these data cannot see it"
+    return "" if determined else f"95 % interval {status}"
+
+
+def analyse(ds, points, r_squared_min):
+    """The structure table (one row per quantity, COLUMNS plus quality columns), the fitted
+    model's curves for the figure and a summary dict."""
+    problem, res, bounds, vary, sens, noise_known = _fit_dataset(ds, points)
+    mode, runs = problem.mode, problem.runs
+    n, p, redchi, r2, quality, rms = _goodness(problem, res, bounds, vary, r_squared_min)
+    reasons = [quality["trust_reason"]] if quality["trust_reason"] else []
+    corr = correlation_factor(problem, res["r"])
+    if not noise_known:
+        reasons.append("no independent noise estimate (QR_F without repeats): reduced chi^2 "
+                       "cannot test the model")
+        cis, se_ln = profile_intervals(problem, res, bounds, redchi)
+        redchi_reported = np.nan
+    else:
+        cis, se_ln = profile_intervals(problem, res, bounds, max(redchi, 1e-300) * corr)
+        redchi_reported = redchi
+        if not redchi <= REDCHI_MAX:
+            reasons.append(f"reduced chi^2 = {redchi:.3g} > {REDCHI_MAX:g}: the AE-PDE-SE "
+                           "model does not describe these data")
+    trusted = not reasons
+    qv = quantity_values(res["estimate"])[0]
+    rows = []
+    for q, name in enumerate(QUANTITIES):
+        lo, hi, status = cis[q]
+        determined = status == "ok" and np.isfinite(lo) and np.isfinite(hi)
+        rows.append({  # not determined: no number claimed (fit_value keeps the fit's value)
+            "parameter": name,
+            "estimate": float(qv[q]) if determined else np.nan,
+            "stderr": float(qv[q] * se_ln[q]) if determined else np.nan,
+            "ci_low": float(lo) if determined else np.nan,
+            "ci_high": float(hi) if determined else np.nan,
+            "determined": bool(determined),
+            "trusted": bool(trusted),
+            "undetermined_reason": _undetermined_reason(name, status, determined, vary),
+            "sensitivity": float(sens[_substituted(q)]),
+            "fit_value": float(qv[q]),
+            "redchi": float(redchi_reported),
+            "residual_rms_weighted": float(np.sqrt(res["chisqr"] / n)),
+            "noise_correlation_factor": float(corr),
+            "residual_rms": rms,
+            "r_squared": float(r2),
+            "n_points": int(n),
+            "n_free": int(p),
+            "dof": int(quality["dof"]),
+            "at_bound": quality["at_bound"],
+            "trust_reason": "; ".join(reasons),
+            "ci_method": "profile likelihood",
+            "observables": {"time": "y2(t)-y2(0), F(t)" if ds.kind == "recordings"
+                            else "v(t), F(t)",
+                            "plane": "distance of (v, F) to the model's F-v trajectory on "
+                            "the falling-force branch",
+                            "qrf": "v at F_ext (Eq. 13)"}[mode],
+        })
+    table = pd.DataFrame(rows)
+    return {"table": table, "problem": problem, "result": res, "redchi": redchi_reported,
+            "trusted": trusted, "trust_reason": "; ".join(reasons), "mode": mode,
+            "theta": res["estimate"], "runs": runs}
+
+
+def model_curves(problem, theta, n_t=2000):
+    """The fitted model's trajectories per run: time_s, velocity_m_s, force_N (QR_M)."""
+    if problem.mode == "qrf":
+        return None
+    t_end = float(problem.t_eval[-1])
+    t = np.linspace(0.0, t_end, n_t)
+    Y = qrm_after_release(np.asarray(theta)[None], problem.loads, t)[0]
+    parts = []
+    for i, r in enumerate(problem.runs):
+        parts.append(pd.DataFrame({"file": r.file, "load": r.load, "time_s": t,
+                                   "velocity_m_s": Y[i, :, 2],
+                                   "force_N": model.se_force_exact_N(Y[i])}))
+    return pd.concat(parts, ignore_index=True)
+
+
+# --- synthetic recordings with known structure (known-answer tests, shipped example) ---------
+
+
+def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s=1e-3,
+                             y2_step_m=5e-6, force_noise_N=0.02, t_release_s=3.0,
+                             solver_tol=1e-9):
+    """Sensor-like QR_M recordings of the model itself with known theta = (D, R, k, F).
+
+    The full protocol (3 s isometric pre-phase from a slack SE, protocols.simulate_qrm),
+    sampled at ``dt_s``; y2 quantised to ``y2_step_m`` (a linear encoder whose zero lies at a
+    random fraction of a step, so the quantisation errors differ between seeds), F_CE plus
+    Gaussian noise of ``force_noise_N`` from ``rng`` (a load cell).  Returns {mass_kg: DataFrame
+    time_s, y2_m, force_N}.
+    """
+    from ..protocols.quick_release import Geometry, Muscle, Solver, simulate_qrm
+
+    D, R, k, F = (float(x) for x in theta)
+    mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
+    geo = Geometry(l_SE0_m=L_SE0_M)
+    res = simulate_qrm(mus, geo, Solver(solver_tol, solver_tol), np.asarray(masses_kg, float),
+                       t_release_s, dt_s, [], convergence_tol=1e-12, t_max_s=t_window_s[1],
+                       dt_pre_s=dt_s)
+    t = res.samples_t
+    keep = (t >= t_window_s[0] - 1e-9) & (t <= t_window_s[1] + 1e-9)
+    out = {}
+    for i, m in enumerate(masses_kg):
+        y = res.samples_y[i, keep]
+        _, y2 = model.lengths_m(y, k, L_SE0_M)
+        zero = y2_step_m * rng.uniform()  # the encoder's zero: arbitrary within a step
+        y2q = np.round((y2 + zero) / y2_step_m) * y2_step_m
+        Fn = model.se_force_exact_N(y) + force_noise_N * rng.standard_normal(y.shape[0])
+        out[float(m)] = pd.DataFrame({"time_s": np.round(t[keep], 9), "y2_m": y2q,
+                                      "force_N": Fn})
+    return out
+
+
+def synthetic_fv_trajectories(theta, masses_kg, rng, t_end_s=0.3, dt_s=1e-3,
+                              noise=(0.001, 0.005), t_release_s=3.0, solver_tol=1e-9):
+    """Time-less QR_M force-velocity trajectories of the model itself with known theta =
+    (D, R, k, F), as a curve digitised from a publication: the full protocol
+    (protocols.simulate_qrm), the samples from the release to ``t_end_s`` every ``dt_s``,
+    Gaussian noise of ``noise`` = (m/s, N) from ``rng`` on v_CE and F_CE (per mass: all
+    velocities, then all forces), no time column.  Returns {mass_kg: DataFrame
+    velocity_m_s, force_N} (shortening negative)."""
+    from ..protocols.quick_release import Geometry, Muscle, Solver, simulate_qrm
+
+    D, R, k, F = (float(x) for x in theta)
+    mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
+    res = simulate_qrm(mus, Geometry(), Solver(solver_tol, solver_tol),
+                       np.asarray(masses_kg, float), t_release_s, dt_s, [],
+                       convergence_tol=1e-12, t_max_s=t_end_s, dt_pre_s=0.01)
+    post = res.samples_t >= 0
+    out = {}
+    for i, m in enumerate(masses_kg):
+        y = res.samples_y[i, post]
+        v = y[:, 2] + noise[0] * rng.standard_normal(y.shape[0])
+        f = np.maximum(0.0, y[:, 1]) + noise[1] * rng.standard_normal(y.shape[0])
+        out[float(m)] = pd.DataFrame({"velocity_m_s": v, "force_N": f})
+    return out
+
+
+def synthetic_dataset(name, kind, frames, F_max_N, k_SE_N_m=None):
+    """An in-memory ``external.Dataset`` of QR_M runs {mass_kg: DataFrame in contract
+    columns} (synthetic_qrm_recordings, synthetic_fv_trajectories), for ``observations``
+    and ``analyse`` without files."""
+    from pathlib import Path
+
+    from ..data.external import Dataset, Run
+
+    runs = tuple(Run(f"run_{i}", "mass_kg", float(m), d.reset_index(drop=True))
+                 for i, (m, d) in enumerate(frames.items()))
+    cols = {c: c for c in runs[0].data.columns}
+    return Dataset(name=name, folder=Path(name), description="synthetic", source="synthetic",
+                   kind=kind, F_max_N=float(F_max_N), velocity_sign="shortening_negative",
+                   delimiter=",", columns=cols, runs=runs, k_SE_N_m=k_SE_N_m)
+
+
+def write_recordings_dataset(folder, recordings, F_max_N, description, source, extra=None):
+    """Write {mass_kg: recording} as a ``recordings`` dataset folder (dataset.yaml and one
+    comma-separated file per run, docs/external_data.md); returns the folder."""
+    from pathlib import Path
+
+    import yaml
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for m, d in recordings.items():
+        name = f"qrm_{round(m * 1000):04d}g.csv"
+        lines = ["time,linear_encoder,load_cell"]
+        lines += [f"{a:.3f},{b:.6f},{c:.4f}" for a, b, c in
+                  zip(d["time_s"], d["y2_m"], d["force_N"])]
+        (folder / name).write_text("\n".join(lines) + "\n")
+        runs.append({"file": name, "mass_kg": float(m)})
+    doc = {"description": description, "source": source, "kind": "recordings",
+           "F_max_N": float(F_max_N), **(extra or {}), "delimiter": ",",
+           "columns": {"time_s": "time", "y2_m": "linear_encoder", "force_N": "load_cell"},
+           "runs": runs}
+    (folder / "dataset.yaml").write_text(
+        yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100))
+    return folder

@@ -1,0 +1,404 @@
+"""Configuration checks that run before any job: unknown keys (with the nearest valid key),
+the JSON schema, and the cross-field bounds a schema cannot express."""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..physics.theory import G_M_S2, derive_pde_parameters
+
+SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "config.schema.yaml"
+
+
+# keys that loads relative to the muscle replaced (issue 11), with what to write instead
+RENAMED = {
+    "qrm.masses_kg": "loads are now qrm.weight_fractions (m g / F_max_N), or "
+                     "muscles.<name>.masses_kg for one muscle's absolute masses",
+    "hw.qrm_masses_kg": "loads are now hw.qrm_weight_fractions (m g / F_max_N), or "
+                        "muscles.<name>.hw_masses_kg",
+    "beyond.manifold.masses_kg": "masses are now beyond.manifold.inertia_numbers "
+                                 "(m k_SE / D_PDE_max^2)",
+    **{f"beyond.{d}.qrm_masses_kg": f"loads are now beyond.{d}.qrm_weight_fractions (m g / "
+       "F_max_N)" for d in ("identifiability", "design", "design_full")},
+}
+
+
+class ConfigError(ValueError):
+    """A config value outside its bounds; the message names key, value and bound."""
+
+
+def load_schema(path=SCHEMA_PATH) -> dict:
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
+def unknown_keys(config, schema, prefix="") -> list[str]:
+    """Messages for keys the schema does not know, each with the nearest valid key."""
+    out = []
+    if not isinstance(config, dict) or schema.get("type") != "object":
+        return out
+    props = schema.get("properties", {})
+    extra = schema.get("additionalProperties", True)
+    for key, value in config.items():
+        where = f"{prefix}{key}"
+        if key in props:
+            out += unknown_keys(value, props[key], where + ".")
+        elif isinstance(extra, dict):
+            out += unknown_keys(value, extra, where + ".")
+        elif extra is False:
+            near = difflib.get_close_matches(str(key), list(props), n=1, cutoff=0.5)
+            hint = f"; did you mean '{prefix}{near[0]}'?" if near else ""
+            if where in RENAMED:
+                hint = f"; {RENAMED[where]}"
+            valid = ", ".join(sorted(props))
+            out.append(f"unknown config key '{where}'{hint} (valid here: {valid})")
+    return out
+
+
+def _num(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def cross_field_errors(config) -> list[str]:
+    """Bounds that involve two keys: weights below F_max, force range, the rig's stability,
+    recording lengths against the muscle's time scales, ordered bounds."""
+    errs = []
+    qrf = config.get("qrf", {})
+    for name, m in config.get("muscles", {}).items():
+        F = m.get("F_max_N")
+        if not _num(F) or F <= 0:
+            continue
+        fmin = qrf.get("force_min_N")
+        if _num(qrf.get("force_min_fraction")):
+            fmin = None  # a fraction in (0, 1) of F_max (schema)
+        if _num(fmin) and fmin >= F:
+            errs.append(
+                f"qrf.force_min_N = {fmin} must be below muscles.{name}.F_max_N = {F}"
+            )
+        for key, ms in muscle_load_lists(config, name):
+            errs += _weight_errors(key, ms, name, F)
+    fit = config.get("fit", {})
+    for key in ("D_bounds_N_s_m", "R_bounds"):
+        b = fit.get(key)
+        if isinstance(b, list) and len(b) == 2 and all(_num(v) for v in b) and b[0] >= b[1]:
+            errs.append(f"fit.{key} = {b}: lower bound must be below upper bound")
+    errs += _beyond_errors(config)
+    errs += _sweep_errors(config)
+    errs += _seed_errors(config)
+    errs += _time_scale_errors(config)
+    errs += _rig_errors(config)
+    return errs
+
+
+def _seed_errors(config) -> list[str]:
+    """Report seeds (hw.seeds) and calibration seeds (calibration.seeds) share no value: a
+    hardware row judged on the noise the calibration was tuned on is in-sample."""
+    hw = config.get("hw", {}).get("seeds") or []
+    cal = config.get("calibration", {}).get("seeds") or []
+    common = sorted(set(hw) & set(cal))
+    if common:
+        return [f"hw.seeds = {hw} and calibration.seeds = {cal} share {common}: the report "
+                "seeds must be disjoint from the calibration seeds (bound: no common value)"]
+    return []
+
+
+def _weight_errors(key, masses, name, F_max_N) -> list[str]:
+    """Every weight m g of a load list strictly below F_max (Eq. 15: else the CE never
+    shortens)."""
+    return [f"{key}: mass {mass} kg of muscle '{name}' has weight {mass * G_M_S2:.6g} N "
+            f">= F_max_N = {F_max_N} (bound: mass < {F_max_N / G_M_S2:.6g} kg)"
+            for mass in masses or [] if _num(mass) and mass > 0 and mass * G_M_S2 >= F_max_N]
+
+
+def _sweep_errors(config) -> list[str]:
+    """The sweep's mass fractions are ordered and, when it is on, its muscle exists."""
+    sw = config.get("sweep")
+    if not isinstance(sw, dict):
+        return []
+    errs = []
+    muscles = sorted(config.get("muscles", {}))
+    on = _num(sw.get("n_conditions")) and sw["n_conditions"] > 0
+    if on and sw.get("muscle") not in muscles:
+        errs.append(f"sweep.muscle = {sw.get('muscle')!r} is not one of muscles ({', '.join(muscles)})")
+    lo, hi = sw.get("mass_fraction_min"), sw.get("mass_fraction_max")
+    if _num(lo) and _num(hi) and lo > hi:
+        errs.append(f"sweep.mass_fraction_min = {lo} must not exceed sweep.mass_fraction_max = {hi}")
+    if on and sw.get("muscle") in muscles and _num(lo) and 0 < lo < 1:
+        errs += _sweep_stiffness_errors(config, sw["muscle"], lo)
+    return errs
+
+
+def _sweep_stiffness_errors(config, name, fraction):
+    """The sweep's compiled kernel is explicit only: a stiff lightest mass (the stiffest; see
+    ``stiffness.predicted_steps``) is refused here, not after minutes of integration."""
+    from ..numerics.stiffness import eigenrates_1_s, predicted_steps, stiffness_message
+
+    m = config["muscles"][name]
+    try:
+        R, D = muscle_pde_parameters(config, name)
+        qrm, solver = config["qrm"], config["solver"]
+        mass = fraction * m["F_max_N"] / G_M_S2
+        n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
+                                  qrm["convergence_tolerance"], config["t_release_s"]))
+        over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return []  # reported by the schema and the other checks
+    limit = int(solver.get("max_steps", 500_000))
+    if n > limit and over:
+        return ["sweep: " + stiffness_message(name, m["k_SE_N_m"], D, fraction * m["F_max_N"]
+                                              / G_M_S2, n, limit, "solver.max_steps")
+                + " (the sweep's compiled kernel has no implicit fallback; or raise "
+                "sweep.mass_fraction_min)"]
+    return []
+
+
+PLATEAU_TIME_CONSTANTS = 10.0  # isometric pre-phase >= 10 D_PDE,max / k_SE (force e^-10 short)
+STUDY_PLATEAU_TIME_CONSTANTS = 4.0  # the design study's shorter pre-phase (e^-4: within 2 %)
+
+
+def _config_muscles(config):
+    """(name, F_max, R_PDE, D_PDE_max, k_SE) of every muscle whose constants are valid."""
+    for name, m in config.get("muscles", {}).items():
+        vals = [m.get(k) for k in ("F_max_N", "hill_A_N", "hill_B_m_s", "kappa_v", "k_SE_N_m")]
+        if all(_num(v) for v in vals) and min(vals[:3] + vals[4:]) > 0 and 0 <= vals[3] < 1:
+            R, D = derive_pde_parameters(*vals[:4])
+            yield name, float(vals[0]), R, D, float(vals[4])
+
+
+def _time_scale_errors(config) -> list[str]:
+    """Recording and pre-phase lengths against the read-out windows and the muscle's own
+    time scale tau = D_PDE,max / k_SE (the isometric rise, Eqs. 5, 13, 16)."""
+    errs = []
+    hw, ex, qrf = config.get("hw", {}), config.get("extract", {}), config.get("qrf", {})
+    w, cw, te = ex.get("velocity_window_s"), ex.get("convergence_window_s"), qrf.get("t_eval_s")
+    studies = [("hw", hw)]
+    b = config.get("beyond")
+    if isinstance(b, dict):
+        studies += [(f"beyond.{d}", b[d]) for d in ("design", "design_full")
+                    if isinstance(b.get(d), dict)]
+    for where, sec in studies:
+        rf, rm = sec.get("qrf_record_after_s"), sec.get("qrm_record_after_s")
+        if all(_num(x) for x in (rf, te, w)) and rf < te + w / 2:
+            errs.append(f"{where}.qrf_record_after_s = {rf} s is shorter than qrf.t_eval_s + "
+                        f"extract.velocity_window_s / 2 = {te + w / 2:.6g} s (the velocity at "
+                        f"t_eval needs the filter's half window after it)")
+        if all(_num(x) for x in (rm, cw, w)) and rm < cw + w:
+            errs.append(f"{where}.qrm_record_after_s = {rm} s is shorter than "
+                        f"extract.convergence_window_s + extract.velocity_window_s = "
+                        f"{cw + w:.6g} s")
+    for where, sec in studies[1:]:  # the studies release after t_release_time_scales x D/k
+        n = sec.get("t_release_time_scales")
+        if _num(n) and n < STUDY_PLATEAU_TIME_CONSTANTS:
+            errs.append(f"{where}.t_release_time_scales = {n} is below "
+                        f"{STUDY_PLATEAU_TIME_CONSTANTS:g}: the release would come before the "
+                        f"isometric force is within 2 % of its plateau (bound: >= "
+                        f"{STUDY_PLATEAU_TIME_CONSTANTS:g} x D_PDE_max / k_SE)")
+    for name, F, R, D, k in _config_muscles(config):
+        tau = D / k
+        t, n = config.get("t_release_s"), PLATEAU_TIME_CONSTANTS
+        if _num(t) and t < n * tau:
+            errs.append(f"t_release_s = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "
+                        f"{n * tau:.4g} s of muscle '{name}' (D_PDE_max = {D:.6g} N s/m, "
+                        f"k_SE_N_m = {k:g}): its isometric force would not reach its "
+                        f"plateau; raise t_release_s or k_SE_N_m")
+        tm = config.get("qrm", {}).get("t_max_s")
+        if _num(tm) and tm < PLATEAU_TIME_CONSTANTS * tau:
+            errs.append(f"qrm.t_max_s = {tm} s is shorter than {PLATEAU_TIME_CONSTANTS:g} x "
+                        f"D_PDE_max / k_SE = {PLATEAU_TIME_CONSTANTS * tau:.4g} s of muscle "
+                        f"'{name}': its QR_M runs could not converge; raise qrm.t_max_s")
+    return errs
+
+
+def _rig_errors(config) -> list[str]:
+    """The (sized) emulated rig must run every muscle stably (rig.stability_problems)."""
+    from ..rig.emulator import Rig, scale_to_muscle, stability_problems
+
+    hw = config.get("hw", {})
+    if not isinstance(hw.get("rig"), dict):
+        return []
+    errs = []
+    base = Rig.from_config(rig_values(hw["rig"]))
+    for name, F, R, D, k in _config_muscles(config):
+        rig = scale_to_muscle(base, F, k, D) if hw.get("scale_rig", True) else base
+        errs += stability_problems(rig, name, R, D, k)
+    return errs
+
+
+def _beyond_errors(config) -> list[str]:
+    """Bounds of the beyond-the-paper studies: ordered bounds (their weights: cross_field_errors)."""
+    errs = []
+    b = config.get("beyond")
+    if not isinstance(b, dict):
+        return errs
+    ident = b.get("identifiability", {})
+    v, sf = ident.get("bound_factors"), ident.get("start_factors")
+    if isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v):
+        if not v[0] < 1.0 < v[1]:
+            errs.append(f"beyond.identifiability.bound_factors = {v}: need lo < 1 < hi (the "
+                        "true values must lie inside the bounds)")
+        elif isinstance(sf, list) and all(_num(x) for x in sf):
+            for name, f in zip(("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m"), sf):
+                if not v[0] < f < v[1]:
+                    errs.append(f"beyond.identifiability.start_factors: {name} factor {f} "
+                                f"outside bound_factors ({v[0]}, {v[1]})")
+    return errs
+
+
+def _schema_error_message(err) -> str:
+    path = ".".join(str(p) for p in err.absolute_path) or "(top level)"
+    return f"config key '{path}': {err.message}"
+
+
+def check_config(config, schema=None) -> None:
+    """Raise ConfigError listing every problem; return None when the config is valid."""
+    import jsonschema
+
+    schema = schema or load_schema()
+    errs = unknown_keys(config, schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    for e in sorted(validator.iter_errors(config), key=lambda e: list(map(str, e.absolute_path))):
+        if e.validator == "additionalProperties" and errs:
+            continue  # already reported with a suggestion
+        errs.append(_schema_error_message(e))
+    if not errs:
+        errs += cross_field_errors(config)
+    if errs:
+        raise ConfigError("invalid configuration:\n  - " + "\n  - ".join(errs))
+
+
+def canonical_order(obj):
+    """The config with every mapping's keys sorted, recursively (lists keep their order).
+
+    Rules receive config subsets through ``params:``; Snakemake compares them by value *and*
+    order, so a reordered config file must not look like a changed one.
+    """
+    if isinstance(obj, dict):
+        return {k: canonical_order(obj[k]) for k in sorted(obj)}
+    if isinstance(obj, list):
+        return [canonical_order(v) for v in obj]
+    return obj
+
+
+MASS_SIGNIFICANT_DIGITS = 6  # loads from fractions are rounded to this many digits
+
+
+def _round_sig(x) -> float:
+    """``x`` rounded to MASS_SIGNIFICANT_DIGITS significant digits (loads from fractions)."""
+    return float(f"{x:.{MASS_SIGNIFICANT_DIGITS}g}")
+
+
+def mass_from_weight_fraction_kg(fraction, F_max_N) -> float:
+    """The mass whose weight is ``fraction`` x F_max: m = f F_max / g (Eq. 15), rounded to
+    MASS_SIGNIFICANT_DIGITS significant digits, so that fractions written with 8 digits give
+    back the paper's masses exactly (0.036631815 x 13.39 N / g -> 0.05 kg)."""
+    return _round_sig(fraction * F_max_N / G_M_S2)
+
+
+def masses_from_fractions_kg(fractions, F_max_N) -> list[float]:
+    return [mass_from_weight_fraction_kg(float(f), F_max_N) for f in fractions]
+
+
+def _muscle_F(config, muscle) -> float:
+    return float(config["muscles"][muscle]["F_max_N"])
+
+
+def muscle_masses(config, muscle) -> list[float]:
+    """QR_M mass sweep of one muscle: its own ``masses_kg`` or ``qrm.weight_fractions``
+    (m g / F_max_N) of its F_max_N."""
+    m = config["muscles"][muscle]
+    if "masses_kg" in m:
+        return [float(x) for x in m["masses_kg"]]
+    return masses_from_fractions_kg(config["qrm"]["weight_fractions"], _muscle_F(config, muscle))
+
+
+def muscle_hw_masses(config, muscle) -> list[float]:
+    """Emulated-rig QR_M masses of one muscle: its ``hw_masses_kg`` or
+    ``hw.qrm_weight_fractions`` of its F_max_N."""
+    m = config["muscles"][muscle]
+    if "hw_masses_kg" in m:
+        return [float(x) for x in m["hw_masses_kg"]]
+    return masses_from_fractions_kg(config["hw"]["qrm_weight_fractions"],
+                                    _muscle_F(config, muscle))
+
+
+def muscle_force_min_N(config, muscle) -> float:
+    """Lowest QR_F force of one muscle: ``qrf.force_min_fraction`` x F_max_N (rounded as the
+    masses: the fraction 0.01493652 gives the paper's 0.2 N for the rat exactly) when that key
+    is set, else the absolute ``qrf.force_min_N``."""
+    q = config["qrf"]
+    if q.get("force_min_fraction") is None:
+        return float(q["force_min_N"])
+    F = _muscle_F(config, muscle)
+    return _round_sig(float(q["force_min_fraction"]) * F)
+
+
+def muscle_qrf(config, muscle, *keys) -> dict:
+    """The ``qrf`` keys a rule needs, ``force_min_N`` resolved for the muscle."""
+    out = {k: config["qrf"][k] for k in keys}
+    if "force_min_N" in out:
+        out["force_min_N"] = muscle_force_min_N(config, muscle)
+    return out
+
+
+def muscle_pde_parameters(config, muscle) -> tuple[float, float]:
+    """(R_PDE, D_PDE_max_N_s_m) of a config muscle, Eqs. 11-12 (as derive_parameters)."""
+    m = config["muscles"][muscle]
+    return derive_pde_parameters(m["F_max_N"], m["hill_A_N"], m["hill_B_m_s"], m["kappa_v"])
+
+
+def manifold_masses(config, muscle) -> list[float]:
+    """Masses of the mixed-load study: ``beyond.manifold.inertia_numbers`` mu = m k_SE /
+    D_PDE,max^2 (the squared ratio of the spring-mass time sqrt(m/k_SE) to the damper's
+    relaxation time D_PDE,max/k_SE, which sets kappa_v at v_max), rounded as the weights."""
+    _, D = muscle_pde_parameters(config, muscle)
+    scale_kg = D * D / float(config["muscles"][muscle]["k_SE_N_m"])
+    return [_round_sig(float(mu) * scale_kg)
+            for mu in config["beyond"]["manifold"]["inertia_numbers"]]
+
+
+def study_config(config, muscle, study) -> dict:
+    """A ``beyond.<study>`` section with its loads resolved for one muscle: ``qrm_masses_kg``
+    from ``qrm_weight_fractions`` (identifiability, design, design_full) or ``masses_kg``
+    from ``inertia_numbers`` (manifold); the library sees masses only."""
+    out = dict(config["beyond"][study])
+    if study == "manifold":
+        out["masses_kg"] = manifold_masses(config, muscle)
+    else:
+        out["qrm_masses_kg"] = masses_from_fractions_kg(out["qrm_weight_fractions"],
+                                                        _muscle_F(config, muscle))
+    return dict(sorted(out.items()))
+
+
+def muscle_load_lists(config, name) -> list[tuple[str, list]]:
+    """(key, masses_kg) of every QR_M load list muscle ``name`` uses (for the weight check)."""
+    m = config.get("muscles", {}).get(name, {})
+    F = m.get("F_max_N")
+    out = []
+
+    def frac(key, fr):
+        if isinstance(fr, list) and all(_num(f) for f in fr):
+            out.append((key, masses_from_fractions_kg(fr, F)))
+
+    if "masses_kg" in m:
+        out.append((f"muscles.{name}.masses_kg", m["masses_kg"]))
+    else:
+        frac("qrm.weight_fractions", config.get("qrm", {}).get("weight_fractions"))
+    if "hw_masses_kg" in m:
+        out.append((f"muscles.{name}.hw_masses_kg", m["hw_masses_kg"]))
+    else:
+        frac("hw.qrm_weight_fractions", config.get("hw", {}).get("qrm_weight_fractions"))
+    b = config.get("beyond")
+    if isinstance(b, dict):
+        for d in ("identifiability", "design", "design_full"):
+            if isinstance(b.get(d), dict):
+                frac(f"beyond.{d}.qrm_weight_fractions", b[d].get("qrm_weight_fractions"))
+    return out
+
+
+def rig_values(rig_cfg) -> dict:
+    """{name: value} of the ``hw.rig`` entries (each {value, unit, source})."""
+    return {k: v["value"] for k, v in rig_cfg.items()}

@@ -1,0 +1,423 @@
+"""Bring your own data: external quick-release datasets through the pipeline's analysis.
+
+A dataset is a folder ``data/external/<dataset>/`` holding its data files and a
+``dataset.yaml`` (the input contract: docs/external_data.md).  ``load_dataset`` validates the
+whole dataset -- its metadata and every value of every file -- and returns the runs as tables
+with the contract's column names in the pipeline's conventions (SI units, tension positive,
+shortening negative).  Every problem is an ``ExternalDataError`` whose message names the
+dataset, the file, the column (or dataset.yaml key) and the row.
+
+``analysis.datasets.analyse`` then takes the runs through the same code as the emulated hardware: recordings
+become the recording table of ``{muscle}/hw/qrm_recordings.parquet`` and go through
+``extract_recordings.recordings_qrm_points`` / ``recordings_qrf_points`` /
+``recordings_kappa_points``;
+force-velocity trajectories go through ``extract_trajectories.trajectory_vmax_point`` /
+``trajectory_qrf_point``; the fits are ``fit.fit_table`` (Eq. 7, kappa_v = 0, F_AE,max fixed,
+and a second row with F_AE,max free, as for the hardware).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ..physics.theory import G_M_S2
+
+EXTERNAL_DIR = "data/external"  # relative to the working directory, like every pipeline path
+KINDS = ("fv_trajectories", "recordings")
+VELOCITY_SIGNS = ("shortening_negative", "shortening_positive")
+COLUMNS = {  # contract column names per kind: (required, optional)
+    "fv_trajectories": (("velocity_m_s", "force_N"), ("time_s",)),
+    "recordings": (("time_s", "y2_m", "force_N"), ("y1_m",)),
+}
+REQUIRED_KEYS = ("description", "source", "kind", "F_max_N", "columns", "runs")
+OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s", "structure_free_F_max",
+                 "structure")
+LOADS = ("mass_kg", "F_ext_N")  # QR_M runs carry mass_kg, QR_F runs F_ext_N
+NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
+MIN_RUNS = 3  # the F_AE,max-free fit has three parameters
+MIN_ROWS = 3  # a located extremum needs a sample on either side
+SAMPLING_TOLERANCE = 0.01  # recordings: each interval within 1 % of the median (filter grid)
+
+
+class ExternalDataError(ValueError):
+    """A dataset that cannot be analysed; names dataset, file, column (or key) and row."""
+
+    def __init__(self, message, dataset=None, file=None, column=None, row=None):
+        super().__init__(message)
+        self.dataset, self.file, self.column, self.row = dataset, file, column, row
+
+
+def _fail(dataset, file, what, column=None, row=None, line=None, key=None):
+    where = [f"dataset '{dataset}'", f"file '{file}'"]
+    if key is not None:
+        where.append(f"key {key}")
+    if column is not None:
+        where.append(f"column {column}")
+    if row is not None:
+        where.append(f"row {row}" + (f" (line {line})" if line is not None else ""))
+    raise ExternalDataError(", ".join(where) + ": " + what, dataset, file, column or key, row)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run: its file, its load (mass_kg for QR_M, F_ext_N for QR_F) and its samples in
+    contract column names and the pipeline's sign convention."""
+
+    file: str
+    load_name: str
+    load: float
+    data: pd.DataFrame
+
+
+@dataclass(frozen=True)
+class Dataset:
+    name: str
+    folder: Path
+    description: str
+    source: str
+    kind: str
+    F_max_N: float
+    velocity_sign: str
+    delimiter: str
+    columns: dict
+    runs: tuple
+    k_SE_N_m: float | None = None
+    t_eval_s: float | None = None
+    structure_free_F_max: bool = False  # structure fit: F_AE,max free (structure.py)
+    structure: bool = True  # false: no structure fit (structure.parquet, .png) for this one
+
+    @property
+    def load_name(self) -> str:
+        return self.runs[0].load_name
+
+    @property
+    def protocol(self) -> str:
+        """"qrm" (inertial mass) or "qrf" (isotonic)."""
+        return "qrm" if self.load_name == "mass_kg" else "qrf"
+
+    @property
+    def has_kappa(self) -> bool:
+        """QR_M recordings with y1 give kappa_v(t) and the kappa_v iso-points."""
+        return self.kind == "recordings" and self.protocol == "qrm" and "y1_m" in self.columns
+
+    def files(self) -> list[Path]:
+        """dataset.yaml and every run file (the rule's inputs)."""
+        return [self.folder / "dataset.yaml", *(self.folder / r.file for r in self.runs)]
+
+
+# --- validation -----------------------------------------------------------------------------
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _positive(name, meta, key, required=True, below=None, below_name=None, label=None,
+              context=""):
+    """A number > 0 (and < ``below``) at ``key`` of ``meta``; None when optional and absent."""
+    if key not in meta and not required:
+        return None
+    x, label = meta[key], label or key
+    if not _is_number(x):
+        _fail(name, "dataset.yaml", f"{key} = {x!r} is not a finite number{context}",
+              key=f"'{label}'")
+    if x <= 0:
+        _fail(name, "dataset.yaml", f"{key} = {x} must be > 0{context}", key=f"'{label}'")
+    if below is not None and x >= below:
+        _fail(name, "dataset.yaml", f"{key} = {x} must be below {below_name}{context}",
+              key=f"'{label}'")
+    return float(x)
+
+
+def _check_keys(name, meta) -> None:
+    """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
+    Y = "dataset.yaml"
+    if not isinstance(meta, dict):
+        _fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
+    unknown = sorted(set(meta) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
+    if unknown:
+        valid = ", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)
+        _fail(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} (valid: {valid})",
+              key=f"'{unknown[0]}'")
+    for k in REQUIRED_KEYS:
+        if k not in meta:
+            _fail(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
+    for k in ("description", "source"):
+        if not isinstance(meta[k], str) or not meta[k].strip():
+            _fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
+
+
+def _check_columns(name, kind, cols) -> None:
+    """``columns`` maps the kind's contract names (every required one) to distinct columns."""
+    Y = "dataset.yaml"
+    required, optional = COLUMNS[kind]
+    if not isinstance(cols, dict):
+        _fail(name, Y, "columns must map contract names to the files' column names",
+              key="'columns'")
+    for k in cols:
+        if k not in required + optional:
+            _fail(name, Y, f"unknown contract column {k!r} for kind {kind} (valid: "
+                  f"{', '.join(required + optional)})", key=f"'columns.{k}'")
+    for k in required:
+        if k not in cols:
+            _fail(name, Y, f"required contract column '{k}' of kind {kind} is not mapped",
+                  key=f"'columns.{k}'")
+    for k, v in cols.items():
+        if not isinstance(v, str) or not v.strip():
+            _fail(name, Y, f"must name a column of the files, got {v!r}", key=f"'columns.{k}'")
+    if len(set(cols.values())) != len(cols):
+        _fail(name, Y, f"two contract names map to the same file column: {cols}",
+              key="'columns'")
+
+
+def _check_runs(name, runs, F_max) -> list:
+    """``runs``: at least MIN_RUNS distinct files, each with one load (mass_kg below
+    F_max / g, or F_ext_N below F_max), one protocol per dataset.  Returns
+    [(file, load name, load)]."""
+    Y = "dataset.yaml"
+    if not isinstance(runs, list) or len(runs) < MIN_RUNS:
+        n = len(runs) if isinstance(runs, list) else runs
+        _fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
+              key="'runs'")
+    out_runs, seen = [], set()
+    for i, r in enumerate(runs):
+        key = f"'runs[{i}]'"
+        if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
+            _fail(name, Y, f"each run needs a file: {{file: ..., mass_kg: ...}}, got {r!r}",
+                  key=key)
+        extra = sorted(set(r) - {"file", *LOADS})
+        if extra:
+            _fail(name, Y, f"unknown run key(s) {extra} (valid: file, mass_kg, F_ext_N)",
+                  key=key)
+        loads = [k for k in LOADS if k in r]
+        if len(loads) != 1:
+            _fail(name, Y, f"run of file '{r['file']}' must carry exactly one of mass_kg (QR_M) "
+                  f"or F_ext_N (QR_F), got {loads or 'neither'}", key=key)
+        ln = loads[0]
+        below = F_max / G_M_S2 if ln == "mass_kg" else F_max
+        bound = (f"F_max_N / g = {F_max} N / {G_M_S2} m/s^2 = {below:.6g} kg (the weight must be "
+                 f"below the isometric force)" if ln == "mass_kg" else f"F_max_N = {F_max} N")
+        x = _positive(name, r, ln, below=below, below_name=bound, label=f"runs[{i}].{ln}",
+                      context=f" (run of file '{r['file']}')")
+        if out_runs and ln != out_runs[0][1]:
+            _fail(name, Y, f"run of file '{r['file']}' carries {ln} but runs[0] carries "
+                  f"{out_runs[0][1]}: one protocol (QR_M or QR_F) per dataset", key=key)
+        if r["file"] in seen:
+            _fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
+        seen.add(r["file"])
+        out_runs.append((r["file"], ln, x))
+    return out_runs
+
+
+def _check_meta(name, meta) -> dict:
+    """Validate dataset.yaml's keys and values (not the data files); return the normalised
+    metadata.  A bound involving two keys names both."""
+    Y = "dataset.yaml"
+    _check_keys(name, meta)
+    kind = meta["kind"]
+    if kind not in KINDS:
+        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
+    sign = meta.get("velocity_sign")
+    if sign is None and kind == "fv_trajectories":
+        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
+              f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
+    sign = sign or "shortening_negative"
+    if sign not in VELOCITY_SIGNS:
+        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
+              key="'velocity_sign'")
+    F_max = _positive(name, meta, "F_max_N")
+    free_F = meta.get("structure_free_F_max", False)
+    if not isinstance(free_F, bool):
+        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
+              key="'structure_free_F_max'")
+    structure = meta.get("structure", True)
+    if not isinstance(structure, bool):
+        _fail(name, Y, f"structure must be true or false (false: no structure fit), got "
+              f"{structure!r}", key="'structure'")
+    k_SE = _positive(name, meta, "k_SE_N_m", required=False)
+    t_eval = _positive(name, meta, "t_eval_s", required=False)
+    delim = meta.get("delimiter", ",")
+    if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
+        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
+              key="'delimiter'")
+    cols = meta["columns"]
+    _check_columns(name, kind, cols)
+    out_runs = _check_runs(name, meta["runs"], F_max)
+    if kind == "fv_trajectories" and out_runs[0][1] == "F_ext_N" and "time_s" not in cols:
+        _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
+              "velocity is read t_eval_s after release", key="'columns.time_s'")
+    return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
+            "t_eval_s": t_eval, "structure_free_F_max": free_F, "structure": structure,
+            "delimiter": delim,
+            "columns": dict(cols), "runs": out_runs,
+            "description": meta["description"].strip(), "source": meta["source"].strip()}
+
+
+def _read_run(name, folder, file, meta) -> pd.DataFrame:
+    """One run file as numbers in contract column names; every value checked."""
+    path = folder / file
+    if not folder.resolve() in path.resolve().parents:
+        _fail(name, file, f"run files must lie inside the dataset folder {folder}")
+    if not path.is_file():
+        _fail(name, file, f"run file does not exist (looked for {path})")
+    delim = meta["delimiter"]
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f, delimiter=delim))
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        _fail(name, file, f"cannot read the file: {e}")
+    rows = [r for r in rows if any(c.strip() for c in r)]  # blank lines carry nothing
+    if not rows:
+        _fail(name, file, "the file is empty (a header row with the column names is needed)")
+    header = [c.strip() for c in rows[0]]
+    body = rows[1:]
+    out = {}
+    for contract, col in meta["columns"].items():
+        label = f"'{col}' ({contract})"
+        if col not in header:
+            hint = f" with delimiter {delim!r}" if len(header) == 1 else ""
+            _fail(name, file, f"missing: the header{hint} has {header}", column=label)
+        j = header.index(col)
+        if len(body) < MIN_ROWS:
+            _fail(name, file, f"{len(body)} data rows; at least {MIN_ROWS} are needed",
+                  column=label)
+        vals = np.empty(len(body))
+        for r, fields in enumerate(body):
+            raw = fields[j].strip() if j < len(fields) else ""
+            try:
+                vals[r] = float(raw)
+            except ValueError:
+                vals[r] = np.nan
+            if not np.isfinite(vals[r]):
+                what = "is empty" if raw == "" else f"value {raw!r} is not a finite number"
+                _fail(name, file, what, column=label, row=r + 1, line=_line_of(path, r + 1, delim))
+        out[contract] = vals
+    if "time_s" in out:
+        t = out["time_s"]
+        bad = np.nonzero(np.diff(t) <= 0)[0]
+        label = f"'{meta['columns']['time_s']}' (time_s)"
+        if bad.size:
+            r = int(bad[0]) + 2  # the second sample of the offending pair, 1-based
+            _fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
+                  f"{t[r - 2]!r} s", column=label, row=r, line=_line_of(path, r, delim))
+        if meta["kind"] == "recordings":
+            dt = np.diff(t)
+            med = float(np.median(dt))
+            off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
+            if off.size:
+                r = int(off[0]) + 2
+                _fail(name, file, f"recordings must be sampled uniformly (the velocity filter "
+                      f"assumes it): interval {dt[off[0]]:.6g} s differs from the median "
+                      f"{med:.6g} s by more than {SAMPLING_TOLERANCE:.0%}", column=label, row=r,
+                      line=_line_of(path, r, delim))
+            if not np.any(t > 0):
+                _fail(name, file, "no sample after the release (time_s counts from release, "
+                      "t = 0)", column=label)
+    if meta["velocity_sign"] == "shortening_positive":  # to the pipeline's: shortening negative
+        for k in ("velocity_m_s", "y1_m", "y2_m"):
+            if k in out:
+                out[k] = -out[k]
+    return pd.DataFrame(out)
+
+
+def _line_of(path, row, delim):
+    """File line of data row ``row`` (1-based), counting the header and skipping blank lines."""
+    with open(path, newline="") as f:
+        n_data = -1
+        for lineno, fields in enumerate(csv.reader(f, delimiter=delim), start=1):
+            if any(c.strip() for c in fields):
+                n_data += 1
+                if n_data == row:
+                    return lineno
+    return None
+
+
+def load_dataset(folder) -> Dataset:
+    """Read and validate one dataset folder (dataset.yaml and every run file)."""
+    folder = Path(folder)
+    name = folder.name
+    if not NAME_RE.match(name):
+        raise ExternalDataError(
+            f"dataset '{name}' (folder {folder}): the name must match [A-Za-z0-9_]+", name)
+    path = folder / "dataset.yaml"
+    if not path.is_file():
+        _fail(name, "dataset.yaml", f"not found in {folder}")
+    try:
+        meta = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        _fail(name, "dataset.yaml", f"is not valid YAML: {e}")
+    m = _check_meta(name, meta)
+    runs = tuple(Run(f, ln, x, _read_run(name, folder, f, m)) for f, ln, x in m.pop("runs"))
+    return Dataset(name=name, folder=folder, runs=runs, **m)
+
+
+def discover(root=EXTERNAL_DIR) -> list[Path]:
+    """Dataset folders under ``root``: every sub-folder holding a dataset.yaml, sorted."""
+    return sorted(p.parent for p in Path(root).glob("*/dataset.yaml"))
+
+
+def load_all(root=EXTERNAL_DIR) -> dict:
+    """{name: Dataset} of every dataset under ``root``, all validated; one error listing
+    every bad dataset otherwise."""
+    out, errs = {}, []
+    for folder in discover(root):
+        try:
+            out[folder.name] = load_dataset(folder)
+        except ExternalDataError as e:
+            errs.append(str(e))
+    if errs:
+        raise ExternalDataError(f"invalid external data under {root}/:\n  - "
+                                + "\n  - ".join(errs))
+    return out
+
+
+# --- tables -----------------------------------------------------------------------------------
+
+
+def run_table(ds: Dataset) -> pd.DataFrame:
+    """All runs as one long table: ``run_id`` (the file name), the load column, ``repeat``
+    (0, 1, ... among runs of the same load) and the contract columns.  For recordings this
+    is the schema of ``{muscle}/hw/qrm_recordings.parquet`` (y1_m only where recorded)."""
+    parts, count = [], {}
+    for r in ds.runs:
+        rep = count.get(r.load, 0)
+        count[r.load] = rep + 1
+        n = len(r.data)
+        part = pd.DataFrame({"run_id": np.full(n, r.file, dtype=object),
+                             r.load_name: np.full(n, r.load), "repeat": np.full(n, rep)})
+        parts.append(pd.concat([part, r.data.reset_index(drop=True)], axis=1))
+    return pd.concat(parts, ignore_index=True)
+
+
+# --- Snakemake glue (workflow/rules/external.smk) ---------------------------------------------
+
+
+def wildcard_pattern(names) -> str:
+    """A wildcard regex matching exactly these names (none: a pattern that never matches)."""
+    return "|".join(re.escape(n) for n in sorted(names)) if names else "(?!)"
+
+
+def rule_inputs(ds: Dataset) -> dict:
+    """The rule's named inputs: dataset.yaml and one ``run_NNN`` per run file (each one is
+    digested into the outputs' provenance)."""
+    yaml_path, *runs = (str(p) for p in ds.files())
+    return {"dataset": yaml_path, **{f"run_{i:03d}": p for i, p in enumerate(runs)}}
+
+
+def targets(datasets: dict, results="results/external") -> list[str]:
+    """The default-run artefacts of every dataset (the kappa_v ones where ``has_kappa``)."""
+    out = []
+    for name in sorted(datasets):
+        r = f"{results}/{name}"
+        out += [f"{r}/points.parquet", f"{r}/fits.parquet", f"{r}/fv.png"]
+        if datasets[name].has_kappa:
+            out += [f"{r}/kappa_points.parquet", f"{r}/kappa_trajectories.parquet"]
+    return out

@@ -1,0 +1,13 @@
+"""The muscle's physics: the closed-form theory and the element laws with the right-hand
+sides of the AE-PDE-SE model, as pure functions of arrays (no numerics, no I/O).
+
+Modules and their public names:
+
+* theory: Eqs. 7-12, A6-A11: hill_A_N, hill_B_m_s, derive_pde_parameters,
+          hyperbola_velocity_m_s, spring_mass_vmax_m_s, G_M_S2, PAPER_MUSCLE
+* model: Eqs. 1-6, 13-16: se_force_N, ae_force_N, pde_damping_N_s_m, rhs_isometric, rhs_qrf,
+         rhs_qrm, rhs_spring_mass, kappa_v
+"""
+
+# The modules (nothing is imported here, so the package stays light to import).
+__all__ = ["theory", "model"]

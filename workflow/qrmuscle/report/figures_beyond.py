@@ -1,0 +1,163 @@
+"""Figures of the studies beyond the paper (Figs. 8-10): tables in, a matplotlib Figure out.
+
+As in ``figures``: the horizontal axis of F-v planes is the shortening velocity -v_CE.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+import matplotlib.ticker
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from matplotlib.patches import Ellipse  # noqa: E402
+
+from ..physics import theory  # noqa: E402
+from .figures import GREY, RED, XLABEL, YLABEL  # noqa: E402
+
+plt.rcParams.update({"svg.hashsalt": "qrmuscle", "font.size": 9})
+KAPPA_CMAP = plt.get_cmap("viridis")
+
+
+def fig8_manifold(par, points, kappa_family, F_s0_N):
+    """Fig. 8: mixed-load operating points at v_max in the F-v plane, coloured by kappa_v,
+    with the kappa_v family of hyperbolas (Eq. 7) and the kappa_v = 1 spring-mass line."""
+    fig, ax = plt.subplots(figsize=(10, 5))
+    norm = Normalize(vmin=0.0, vmax=1.0)
+    vmax = float(-points["v_max_m_s"].min()) * 1.08
+    F = np.linspace(0.0, par["F_max_N"], 600)
+    for c in sorted(kappa_family):
+        v = -theory.hyperbola_velocity_m_s(F, par["F_max_N"], par["D_PDE_max_N_s_m"],
+                                           par["R_PDE"], c)
+        keep = (v <= vmax) & (v > 0)
+        ax.plot(v[keep], F[keep], color=KAPPA_CMAP(norm(c)), lw=2.2 if c == 0 else 1.2,
+                ls="-" if c == 0 else "--", label=rf"Eq. 7, $\kappa_v = {c:g}$")
+    v1, F1 = theory.spring_mass_line(F_s0_N, par["k_SE_N_m"])
+    keep = (-v1 <= vmax) & (-v1 > 0)
+    ax.plot(-v1[keep], F1[keep], color=GREY, lw=2,
+            label=r"$\kappa_v = 1$: spring-mass, pure weight (Eq. A11)")
+    interior = points["peak"] == "interior"
+    for sel, marker, lab in ((interior, "o", r"$v_\mathrm{max}$ at a velocity peak"),
+                             (~interior, "s", r"$v_\mathrm{max}$ = asymptote (overdamped)")):
+        if sel.any():
+            ax.scatter(-points.loc[sel, "v_max_m_s"], points.loc[sel, "force_at_vmax_N"],
+                       c=points.loc[sel, "kappa_at_vmax"], cmap=KAPPA_CMAP, norm=norm, s=36,
+                       marker=marker, edgecolors="k", linewidths=0.6, zorder=3, label=lab)
+    sm = plt.cm.ScalarMappable(cmap=KAPPA_CMAP, norm=norm)
+    fig.colorbar(sm, ax=ax, label=r"gearing ratio $\kappa_v$ at $v_\mathrm{max}$ (Eq. 3)")
+    ax.set_xlabel(XLABEL)
+    ax.set_ylabel(YLABEL)
+    ax.set_xscale("log")
+    ax.set_xlim(0.5 * float(-points["v_max_m_s"].max()), vmax)
+    ax.set_ylim(0, par["F_max_N"] * 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.22, 1.0), fontsize=7)
+    fig.subplots_adjust(left=0.07, right=0.72)
+    ax.set_title("Fig. 8  The states in between: quick releases against mass + constant force")
+    return fig
+
+
+def _ellipse(ax, mean, cov, n_sigma=2.0, **kw):
+    vals, vecs = np.linalg.eigh(cov)
+    vals = np.clip(vals, 0.0, None)
+    angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
+    w, h = 2 * n_sigma * np.sqrt(vals[1]), 2 * n_sigma * np.sqrt(vals[0])
+    ax.add_patch(Ellipse(mean, w, h, angle=angle, fill=False, **kw))
+
+
+PAIRS = (("D_PDE_max_N_s_m", "R_PDE"), ("D_PDE_max_N_s_m", "k_SE_N_m"),
+         ("R_PDE", "k_SE_N_m"))
+LABELS = {"D_PDE_max_N_s_m": r"$D_\mathrm{PDE,max}$ / true", "R_PDE": r"$R_\mathrm{PDE}$ / true",
+          "k_SE_N_m": r"$k_\mathrm{SE}$ / true"}
+COLOURS = {"qrf": "#1f77b4", "qrm": "#d62728", "both": "#2ca02c"}
+OFF_SCALE = 3.0  # a 2-sigma half-width above this (relative) is "not determined": not drawn
+VIEW = (-1.0, 4.0)
+
+
+def fig9_identifiability(table):
+    """Fig. 9: 2-sigma confidence ellipses of the fitted parameters (relative to the true
+    values) for each experiment; a parameter an experiment cannot see is drawn as a band
+    spanning the whole axis.  Top: simulated data; bottom: emulated hardware."""
+    sources = [s for s in ("sim", "hw") if any(table["data"].str.startswith(s + "_"))]
+    fig, axes = plt.subplots(len(sources), 3, figsize=(11, 3.6 * len(sources)), squeeze=False)
+    for row, src in enumerate(sources):
+        for col, (a, b) in enumerate(PAIRS):
+            ax = axes[row, col]
+            notes = []
+            for exp, colour in COLOURS.items():
+                t = table[table["data"] == f"{src}_{exp}"].set_index("parameter")
+                if t.empty:
+                    continue
+                ra, rb = t.loc[a], t.loc[b]
+                xa, xb = ra["estimate"] / ra["true_value"], rb["estimate"] / rb["true_value"]
+                sa, sb = ra["stderr"] / ra["true_value"], rb["stderr"] / rb["true_value"]
+                lab = {"qrf": "QR$_F$", "qrm": "QR$_M$", "both": "QR$_F$ + QR$_M$"}[exp]
+                lab = f"{src}: {lab}"
+                half = (2 * sa if np.isfinite(sa) else np.inf, 2 * sb if np.isfinite(sb) else np.inf)
+                if np.isfinite(xa) and np.isfinite(xb) and max(half) > OFF_SCALE:
+                    notes.append(f"{lab}: 2$\\sigma$ = $\\pm${half[0]:.2g}, $\\pm${half[1]:.2g} (off scale)")
+                    ax.plot(np.clip(xa, *VIEW), np.clip(xb, *VIEW), "^", color=colour, ms=5,
+                            label=f"{lab} (estimate, region off scale)")
+                    continue
+                if np.isfinite(xa) and np.isfinite(xb) and np.isfinite(sa) and np.isfinite(sb):
+                    c = ra[f"corr_{b}"]
+                    c = 0.0 if not np.isfinite(c) else c
+                    cov = np.array([[sa**2, c * sa * sb], [c * sa * sb, sb**2]])
+                    _ellipse(ax, (xa, xb), cov, color=colour, lw=1.6, label=lab)
+                    ax.plot(xa, xb, "o", color=colour, ms=3)
+                elif np.isfinite(xa) and np.isfinite(sa):  # b not determined: vertical band
+                    ax.axvspan(xa - 2 * sa, xa + 2 * sa, color=colour, alpha=0.15,
+                               label=f"{lab} ({LABELS[b].split(' /')[0]} not determined)")
+                elif np.isfinite(xb) and np.isfinite(sb):
+                    ax.axhspan(xb - 2 * sb, xb + 2 * sb, color=colour, alpha=0.15,
+                               label=f"{lab} ({LABELS[a].split(' /')[0]} not determined)")
+            ax.plot(1.0, 1.0, "k+", ms=10, mew=1.5, label="true value")
+            if notes:
+                ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=6,
+                        va="bottom")
+            ax.set_xlabel(LABELS[a])
+            ax.set_ylabel(LABELS[b])
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6, loc="best")
+    fig.suptitle("Fig. 9  What quick releases determine: 2-sigma confidence regions "
+                 "(simulation-in-the-loop fits)")
+    fig.tight_layout()
+    return fig
+
+
+def fig10_design(table, D_nominal, R_nominal):
+    """Fig. 10: fitted D and R of the emulated rig's QR_F and QR_M against each design factor,
+    with the nominal values; one column per factor."""
+    factors = list(dict.fromkeys(table["factor"]))
+    fig, axes = plt.subplots(3, len(factors), figsize=(2.6 * len(factors) + 1, 7.5),
+                             squeeze=False)
+    styles = {"hw_qrf": ("o-", "#1f77b4", "QR$_F$ fit"), "hw_qrm": ("s--", "#d62728",
+                                                                   "QR$_M$ fit")}
+    for j, f in enumerate(factors):
+        t = table[table["factor"] == f]
+        for ds, (st, colour, lab) in styles.items():
+            d = t[t["dataset"] == ds].sort_values("value")
+            x = d["value"]
+            for i, col in enumerate(("D_fit", "R_fit", "r_squared")):
+                axes[i, j].plot(x, d[col], st, color=colour, ms=4, label=lab)
+        axes[0, j].axhline(D_nominal, color=RED, lw=1, label="nominal")
+        axes[1, j].axhline(R_nominal, color=RED, lw=1, label="nominal")
+        axes[0, j].set_title(f)
+        axes[2, j].set_xlabel(f)
+        vals = sorted(t["value"].unique())
+        for i in range(3):
+            if f in ("control_rate_Hz", "encoder_counts_per_rev", "frictionless_control_rate_Hz"):
+                axes[i, j].set_xscale("log")
+                axes[i, j].xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+            axes[i, j].set_xticks(vals, [f"{v:g}" for v in vals], fontsize=7)
+        for i in range(3):
+            axes[i, j].grid(alpha=0.3)
+    axes[0, 0].set_ylabel(r"$D_\mathrm{fit}$ (N s/m)")
+    axes[1, 0].set_ylabel(r"$R_\mathrm{fit}$")
+    axes[2, 0].set_ylabel(r"$R^2$")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Fig. 10  Design study: emulated rig's Eq. 7 fits (kappa_v = 0) vs build choices")
+    fig.tight_layout()
+    return fig

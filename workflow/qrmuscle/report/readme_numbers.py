@@ -1,0 +1,115 @@
+"""The numbers the README's "Beyond the paper" and "Your own data" sections quote, rendered
+from the default run's artefacts (identifiability, manifold points, design sensitivity, the
+shipped examples' structure tables) at their printed precision.
+``tests/test_readme_numbers.py`` renders them from a fresh run and checks that the README
+says exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..io.artefacts import read_parquet
+
+
+def _row(t, data, parameter):
+    r = t[(t["data"] == data) & (t["parameter"] == parameter)]
+    return r.iloc[0]
+
+
+def beyond_numbers(muscle_dir) -> dict[str, str]:
+    """{name: printed text} of every number the README's beyond section quotes."""
+    d = Path(muscle_dir)
+    idf = read_parquet(d / "identifiability.parquet")
+    man = read_parquet(d / "manifold" / "points.parquet")
+    des = read_parquet(d / "design" / "sensitivity.parquet")
+    out = {}
+    ok = man[man["converged"]]
+    out["manifold_kappa"] = (f"{ok['kappa_at_vmax'].min():.1e} to "
+                             f"{ok['kappa_at_vmax'].max():.3f}")
+    out["manifold_residual"] = f"{np.max(np.abs(ok['hyperbola_residual'])):.1e}"
+    D, R = _row(idf, "sim_qrf", "D_PDE_max_N_s_m"), _row(idf, "sim_qrf", "R_PDE")
+    out["sim_qrf"] = (f"D_PDE,max {D['estimate']:.0f} ± {D['stderr']:.0f} N·s/m, "
+                      f"R_PDE {R['estimate']:.3f} ± {R['stderr']:.3f}")
+    out["sim_both"] = ", ".join(
+        f"{lab} {100 * _row(idf, 'sim_both', p)['rel_error']:+.1f} %"
+        for lab, p in (("D", "D_PDE_max_N_s_m"), ("R", "R_PDE"), ("k_SE", "k_SE_N_m")))
+    hq = _row(idf, "hw_qrf", "D_PDE_max_N_s_m")
+    out["hw_qrf"] = f"D {hq['estimate']:.0f} N·s/m ({100 * hq['rel_error']:+.0f} %)"
+    out["untrusted"] = ", ".join(sorted(
+        s for s in idf["data"].unique() if not idf[idf["data"] == s]["trusted"].all()))
+    qf = des[des["dataset"] == "hw_qrf"]
+
+    def dfit(factor, value):
+        return float(qf[(qf["factor"] == factor) & (qf["value"] == value)]["D_fit"].iloc[0])
+
+    out["design_friction"] = " → ".join(
+        f"{dfit('motor_coulomb_scale', v):.0f}" for v in (0.0, 1.0, 2.0))
+    enc = [dfit("encoder_counts_per_rev", v) for v in (2000.0, 20000.0, 200000.0)]
+    out["design_encoder"] = f"{min(enc):.0f}–{max(enc):.0f}"
+    bad = des[~des["trusted"]]
+    out["design_untrusted"] = "; ".join(
+        f"{r.factor} {r.value:g} {r.dataset}: {r.trust_reason}" for r in bad.itertuples())
+    return out
+
+
+def structure_numbers(external_dir) -> dict[str, str]:
+    """The README's structure-fit numbers: the known-answer example's summary sentence (its
+    artefact's provenance ``summary``), the emulated rig example's verdict, and the
+    known-answer row of docs/external_data.md's table (6 significant digits)."""
+    from ..io.artefacts import read_provenance
+
+    d = Path(external_dir)
+    known = d / "example_model_qrm" / "structure.parquet"
+    t = read_parquet(known).set_index("parameter")
+    cells = [f"{t.loc[p, 'estimate']:.6g} [{t.loc[p, 'ci_low']:.6g}, {t.loc[p, 'ci_high']:.6g}]"
+             for p in ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "hill_A_N", "hill_B_m_s")]
+    rig = read_parquet(d / "example_rig_qrm" / "structure.parquet")
+    return {
+        "known_summary": read_provenance(known)["summary"],
+        "known_row": " | ".join(cells) + f" | {t['redchi'].iloc[0]:.2f} |",
+        "rig_verdict": (f"not trusted, reduced χ² {rig['redchi'].iloc[0]:.1e}"
+                        if not rig["trusted"].all() else "trusted"),
+    }
+
+
+def calibration_blocks(calibration_dir) -> dict[str, str]:
+    """docs/calibration.md's second-pass tables, rendered from the search logs it ships in
+    docs/calibration/ (stage 3: all bounded values; stage 4: the values that move a target,
+    with the standstill compensation; the ablation of the final rig on the report seeds)."""
+    import pandas as pd
+
+    from ..rig.calibrate import TARGETS, rank
+    from .report_format import ablation_markdown, sensitivity_markdown
+
+    d = Path(calibration_dir)
+    out = {}
+    rows = []
+    for stage in (3, 4):
+        h = pd.read_csv(d / f"search_stage{stage}.csv")
+        search = h[h["stage"] != "sensitivity"]
+        best = min(search.to_dict("records"), key=rank)
+        n_in = -rank(best)[0]
+        start = search.iloc[0]
+        rows.append(f"| {stage} | {len(search)} | {start['loss']:.2f} | {best['loss']:.2f} | "
+                    f"{n_in} of {len(TARGETS)} | {len(h) - len(search)} |")
+        out[f"sensitivity-stage{stage}"] = sensitivity_markdown(
+            pd.read_csv(d / f"sensitivity_stage{stage}.csv"), TARGETS)
+    out["search-second-pass"] = (
+        "| stage | evaluations | start loss | best loss | bands met at the best | "
+        "sensitivity evaluations |\n| --- | --- | --- | --- | --- | --- |\n" + "\n".join(rows) + "\n")
+    out["ablation"] = ablation_markdown(pd.read_csv(d / "ablation.csv"), TARGETS)
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
+    for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
+                               "results/rat_gastrocnemius").items():
+        print(f"{k}: {v}")
+    for k, v in structure_numbers("results/external").items():
+        print(f"{k}: {v}")
+    for k, v in calibration_blocks("docs/calibration").items():
+        print(f"<!-- {k} -->\n{v}")

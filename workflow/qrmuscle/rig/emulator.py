@@ -1,0 +1,698 @@
+"""Emulated hardware-in-the-loop rig of the paper (Sect. 2.4, Fig. 2), time-stepped.
+
+Not an idealised model with noise on top: the rig's parts and signals, so that its known
+imperfections arise for the reasons the paper names.
+
+* Controller: a discrete loop at ``control_rate_Hz`` (1 kHz) with zero-order hold.  It computes
+  the AE + PDE force law (Eqs. 4-6) from its *own sensor readings only*: the quantised motor
+  encoder position (differentiated, first-order low-pass filtered) and the noisy, quantised
+  load cell force.  It never sees the true state.
+* Actuator: the commanded rope force F_cmd = T_cmd / r_disk (the paper's "r_disk * T_Motor" is
+  dimensionally wrong, SPEC section 1) is followed through the current controller, a
+  first-order lag of bandwidth ``current_bandwidth_Hz``; the motor's rotor and disc inertia
+  appear at the rope as the mass J / r_disk^2; Coulomb and viscous friction of motor and
+  bearings act on it.  The rope pulls only (F_cmd >= 0).
+* Plant: the SE spring (Eq. 16, plus a small serial damping); on the load side the carriage
+  (load cell, encoder read head, fixtures) as a mass with guide friction, the steel wire as a
+  stiff spring-damper that can only pull, and either the weight over the wheel at the table's
+  end (QR_M, with the wheel's inertia and bearing friction) or the second, force-controlled
+  motor (QR_F: its own force lag, inertia and viscous loss).  The electromagnet holds the
+  carriage until it lets go, a little after the release command (delay with jitter).
+* Sensors sampled at the controller rate: motor encoder (``encoder_counts_per_rev`` counts per
+  revolution: 5000 pulses x 4 quadrature edges) -> y1 = y1_start - r_disk * phi, linear encoder
+  (5 um) -> y2, load cell (noise, ADC quantisation) -> F_CE.  (The paper writes
+  y1 = 2 r_disk phi; a rope coiled on a disc of radius r moves r * phi, which we use.)
+* Integration: the smooth forces (springs, dampers, viscous losses, the motors) are integrated
+  with classical RK4 at ``substeps`` steps per controller period; the two first-order lags are
+  integrated exactly (their inputs are held constant over a period).  Coulomb friction is applied
+  after each substep as a velocity-level impulse bounded by F_c * h (the time-stepping scheme of
+  Moreau / Stewart-Trinkle): a node whose speed it can cancel sticks, so static friction holds
+  a node instead of letting it creep.  Everything is vectorised across runs.
+
+Per-run variation comes only from a seeded numpy Generator: sensor noise, friction scatter and
+the magnet's release jitter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..physics.model import ae_force_N, pde_damping_N_s_m
+from ..physics.theory import G_M_S2, PAPER_MUSCLE
+
+
+@dataclass(frozen=True)
+class Rig:
+    """Every emulator parameter, SI units (config key ``hw.rig``; see config.yaml for sources)."""
+
+    control_rate_Hz: float = 1000.0
+    velocity_filter_Hz: float = 100.0
+    r_disk_m: float = 0.006
+    current_bandwidth_Hz: float = 1000.0
+    motor_inertia_kg_m2: float = 8.5e-6
+    motor_coulomb_N: float = 0.0
+    motor_viscous_N_s_m: float = 0.0
+    motor_force_max_N: float = 80.0
+    se_damping_N_s_m: float = 0.0
+    carriage_mass_kg: float = 0.05
+    carriage_coulomb_N: float = 0.0
+    wire_stiffness_N_m: float = 2.0e4
+    wire_damping_N_s_m: float = 0.0
+    wheel_mass_kg: float = 0.0
+    wheel_friction_coefficient: float = 0.0
+    motor2_mass_kg: float = 0.24
+    motor2_viscous_N_s_m: float = 0.0
+    motor2_bandwidth_Hz: float = 1000.0
+    magnet_delay_s: float = 0.0
+    magnet_jitter_s: float = 0.0
+    encoder_counts_per_rev: int = 20000
+    linear_encoder_resolution_m: float = 5e-6
+    loadcell_noise_N: float = 0.0
+    loadcell_resolution_N: float = 0.0
+    friction_variation: float = 0.0
+    substeps: int = 4
+    # second-pass mechanisms (issue 14, docs/calibration.md); every default is "off": the rig
+    # then makes the bits it made before they existed (tests/test_rig_mechanisms.py)
+    friction_compensation_fraction: float = 0.0
+    friction_compensation_standstill_fraction: float = 0.0
+    friction_compensation_velocity_m_s: float = 0.002
+    friction_compensation_force_N: float = 0.1
+    motor_stribeck_N: float = 0.0
+    motor_stribeck_velocity_m_s: float = 0.005
+    loadcell_bandwidth_Hz: float = 0.0
+    recording_velocity_filter_Hz: float = 0.0
+    recording_velocity_filter_order: int = 2
+    damping_floor_fraction: float = 0.05
+    wire_rest_length_m: float = 0.5
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "Rig":
+        """From a ``{name: {value, unit, source}}`` or ``{name: value}`` mapping."""
+        names = {f.name for f in fields(cls)}
+        kw = {}
+        for k, v in cfg.items():
+            if k not in names:
+                raise KeyError(f"unknown rig parameter {k!r}")
+            kw[k] = v["value"] if isinstance(v, dict) else v
+        return cls(**kw)
+
+    @property
+    def encoder_step_m(self) -> float:
+        """y1 quantum: one encoder count of rope, 2 pi r / counts."""
+        return 2.0 * np.pi * self.r_disk_m / self.encoder_counts_per_rev
+
+    @property
+    def motor_mass_kg(self) -> float:
+        """Rotor and disc inertia seen at the rope: J / r^2."""
+        return self.motor_inertia_kg_m2 / self.r_disk_m**2
+
+
+# The paper's rig was built for its muscle (Sect. 2.4): the 13.39 N rat gastrocnemius with the
+# 2401 N/m spring and D_PDE,max of Eq. 12 (data/paper_constants.yaml).  ``scale_to_muscle``
+# sizes the rig for another muscle by the law below; at this point every factor is exactly 1.
+PAPER_F_MAX_N = PAPER_MUSCLE["F_max_N"]
+PAPER_K_SE_N_m = PAPER_MUSCLE["k_SE_N_m"]
+PAPER_HILL_A_N, PAPER_HILL_B_m_s = PAPER_MUSCLE["hill_A_N"], PAPER_MUSCLE["hill_B_m_s"]
+
+# Scaling law (docs/muscle_zoo.md): s = F_max / 13.39 N, sigma = k_SE / 2401 N/m,
+# delta = D_PDE,max / D_paper, lambda = s / sigma (the SE's stretch at F_max, F_max / k_SE).
+RIG_SCALING = {
+    # forces with F_max: friction, the motor's force limit, the load cell's range and noise
+    "motor_coulomb_N": "s", "motor_force_max_N": "s", "carriage_coulomb_N": "s",
+    "loadcell_noise_N": "s", "loadcell_resolution_N": "s",
+    # masses with the loads (weights are fractions of F_max): mass ratios stay the paper's
+    "carriage_mass_kg": "s", "wheel_mass_kg": "s", "motor2_mass_kg": "s",
+    # motor inertia with D_PDE,max: the controller's damping number D dt / (J / r^2) is the
+    # paper rig's for every muscle
+    "motor_inertia_kg_m2": "delta",
+    # stiffness with k_SE: the wire / SE stiffness ratio stays; with the masses ~ s every
+    # natural frequency of the rig keeps its ratio to the muscle's sqrt(k_SE / m)
+    "wire_stiffness_N_m": "sigma",
+    # dampers of spring-mass pairs: constant damping ratio c / (2 sqrt(k m)) ~ sqrt(sigma s)
+    "wire_damping_N_s_m": "sqrt_sigma_s", "se_damping_N_s_m": "sqrt_sigma_s",
+    # viscous losses of the motors relative to the muscle's own damper
+    "motor_viscous_N_s_m": "delta", "motor2_viscous_N_s_m": "delta",
+    # length resolutions with the muscle's length scale F_max / k_SE
+    "linear_encoder_resolution_m": "lambda", "encoder_counts_per_rev": "1/lambda",
+    # the friction compensation's and the Stribeck curve's force and velocity scales with the
+    # muscle's (F_max and F_max / D_PDE,max)
+    "friction_compensation_force_N": "s", "motor_stribeck_N": "s",
+    "friction_compensation_velocity_m_s": "s/delta", "motor_stribeck_velocity_m_s": "s/delta",
+}
+# unchanged: the controller and electronics (control_rate_Hz, velocity_filter_Hz,
+# current_bandwidth_Hz, motor2_bandwidth_Hz, loadcell_bandwidth_Hz, the recording chain's
+# filter, substeps), the magnet's timing, r_disk_m, wire_rest_length_m (it only offsets y3) and
+# the dimensionless wheel_friction_coefficient, friction_variation,
+# the friction compensation's fractions and damping_floor_fraction.
+
+
+def paper_D_PDE_max_N_s_m() -> float:
+    """D_PDE,max of the paper's muscle, Eq. 12, computed as derive_parameters does."""
+    from ..physics.theory import derive_pde_parameters
+
+    return derive_pde_parameters(PAPER_F_MAX_N, PAPER_HILL_A_N, PAPER_HILL_B_m_s, 0.0)[1]
+
+
+def rig_scale_factors(F_max_N, k_SE_N_m, D_PDE_max_N_s_m) -> dict:
+    """The factors of RIG_SCALING for one muscle (all exactly 1.0 for the paper's)."""
+    s = float(F_max_N) / PAPER_F_MAX_N
+    sigma = float(k_SE_N_m) / PAPER_K_SE_N_m
+    delta = float(D_PDE_max_N_s_m) / paper_D_PDE_max_N_s_m()
+    lam = s / sigma
+    return {"s": s, "sigma": sigma, "delta": delta, "lambda": lam, "1/lambda": 1.0 / lam,
+            "sqrt_sigma_s": float(np.sqrt(sigma * s)), "s/delta": s / delta}
+
+
+def scale_to_muscle(rig: "Rig", F_max_N, k_SE_N_m, D_PDE_max_N_s_m,
+                    lightest_load_kg=None) -> "Rig":
+    """The rig sized for a muscle by RIG_SCALING (and, given the lightest QR_M load, its RK4
+    substeps by ``plant_substeps``); the paper's muscle gets the rig unchanged, bit for bit:
+    every factor is 1.0 and its 4 substeps already resolve the plant."""
+    from dataclasses import replace
+
+    f = rig_scale_factors(F_max_N, k_SE_N_m, D_PDE_max_N_s_m)
+    kw = {}
+    for name, law in RIG_SCALING.items():
+        v = getattr(rig, name) * f[law]
+        kw[name] = max(1, int(round(v))) if name == "encoder_counts_per_rev" else float(v)
+    out = replace(rig, **kw)
+    if lightest_load_kg is not None:
+        out = replace(out, substeps=plant_substeps(out, k_SE_N_m, lightest_load_kg))
+    return out
+
+
+def controller_loop_radius(rig: "Rig", k_SE_N_m, d_N_s_m, control_rate_Hz=None) -> float:
+    """Spectral radius of the linearised controller-motor loop in the isometric pre-phase.
+
+    The discrete damping criterion of docs/rig_tests.md made exact: the motor's rope mass
+    m1 = J / r^2 on the SE (carriage held), driven through the current lag by the controller's
+    force F_AE + d v_f, v_f the low-passed backward difference of the sampled y1, zero-order
+    hold over dt = 1 / control_rate_Hz.  Stable only if the radius is below 1; d dt / m1 << 1
+    and k_SE dt^2 / m1 << 1 are its two limits.  Quantisation and Coulomb friction left out.
+    """
+    from scipy.linalg import expm
+
+    rate = float(control_rate_Hz or rig.control_rate_Hz)
+    dt = 1.0 / rate
+    m1 = float(rig.motor_mass_kg)
+    c = float(rig.se_damping_N_s_m + rig.motor_viscous_N_s_m)
+    tau = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
+    # continuous plant x = (y1, v1, T) with input u = F_cmd held over the period
+    A = np.array([[0.0, 1.0, 0.0], [-k_SE_N_m / m1, -c / m1, -1.0 / m1], [0.0, 0.0, -1.0 / tau]])
+    b = np.array([0.0, 0.0, 1.0 / tau])
+    M = np.zeros((4, 4))
+    M[:3, :3], M[:3, 3] = A * dt, b * dt
+    E = expm(M)
+    Phi, Gam = E[:3, :3], E[:3, 3]
+    alpha = 1.0 - np.exp(-2.0 * np.pi * rig.velocity_filter_Hz * dt)
+    # z = (y1, v1, T, y1_prev, v_f): per tick v_f' = (1 - a) v_f + a (y1 - y1_prev) / dt,
+    # u = d v_f', plant over dt with u
+    vf_row = np.array([alpha / dt, 0.0, 0.0, -alpha / dt, 1.0 - alpha])
+    Z = np.zeros((5, 5))
+    Z[:3, :3] = Phi
+    Z[:3, :] += np.outer(Gam * d_N_s_m, vf_row)
+    Z[3, 0] = 1.0
+    Z[4, :] = vf_row
+    return float(np.max(np.abs(np.linalg.eigvals(Z))))
+
+
+def plant_fastest_rad_s(rig: "Rig", k_SE_N_m, lightest_load_kg) -> float:
+    """The fastest natural frequency of the plant (rad/s): carriage between SE and wire,
+    carriage and the lightest load through the wire, motor mass on the SE."""
+    m_c, k_w = rig.carriage_mass_kg, rig.wire_stiffness_N_m
+    m3 = lightest_load_kg + rig.wheel_mass_kg
+    return float(max(np.sqrt(k_SE_N_m / rig.motor_mass_kg), np.sqrt((k_SE_N_m + k_w) / m_c),
+                     np.sqrt(k_w * (1.0 / m_c + 1.0 / m3))))
+
+
+RADIUS_MAX = 1.0  # the loop is unstable (a limit cycle of the clipped motor) at radius >= 1
+PLANT_OMEGA_H_MAX = 1.0  # RK4 substep: omega h <= 1 (numerical damping < 0.7 % per substep)
+
+
+def plant_substeps(rig: "Rig", k_SE_N_m, lightest_load_kg) -> int:
+    """RK4 substeps per controller period: the configured number, raised until the fastest
+    plant mode has omega h <= PLANT_OMEGA_H_MAX (the paper's rig: 0.16 at 4 substeps)."""
+    w_dt = plant_fastest_rad_s(rig, k_SE_N_m, lightest_load_kg) / rig.control_rate_Hz
+    return int(max(rig.substeps, np.ceil(w_dt / PLANT_OMEGA_H_MAX)))
+
+
+def _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rate_Hz=None) -> float:
+    """Largest loop radius over the controller's damping range: the floor, R D and D."""
+    d = (rig.damping_floor_fraction * R_PDE * D_PDE_max_N_s_m, R_PDE * D_PDE_max_N_s_m,
+         D_PDE_max_N_s_m)
+    return max(controller_loop_radius(rig, k_SE_N_m, x, rate_Hz) for x in d)
+
+
+def stability_problems(rig: "Rig", muscle_name, R_PDE, D_PDE_max_N_s_m, k_SE_N_m) -> list[str]:
+    """Why this (sized) rig cannot run this muscle stably (empty when it can), naming the
+    values and what to change; checked at parse time (qrmuscle.config)."""
+    rho = _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m)
+    if rho < RADIUS_MAX:
+        return []
+    dt = 1.0 / rig.control_rate_Hz
+    ok = next((rig.control_rate_Hz * 2**i for i in range(1, 9) if _loop_radius_max(
+        rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rig.control_rate_Hz * 2**i) < RADIUS_MAX), None)
+    fix = (f"raise hw.rig.control_rate_Hz to >= {ok:g} Hz" if ok else
+           "no control rate up to 256x the configured one helps")
+    return [f"the emulated rig cannot run muscle '{muscle_name}' stably: its controller loop "
+            f"(discrete damping criterion, docs/rig_tests.md) has spectral radius {rho:.4g} >= "
+            f"{RADIUS_MAX} at dt = {dt:g} s with motor mass at the rope m1 = "
+            f"{rig.motor_mass_kg:.4g} kg: D_PDE_max dt / m1 = "
+            f"{D_PDE_max_N_s_m * dt / rig.motor_mass_kg:.3g}, k_SE dt^2 / m1 = "
+            f"{k_SE_N_m * dt * dt / rig.motor_mass_kg:.3g} (muscles.{muscle_name}.k_SE_N_m = "
+            f"{k_SE_N_m:g}); {fix}, or give this muscle a softer k_SE_N_m"]
+
+
+@dataclass
+class Recording:
+    """What the rig records, one row per run and one column per sample."""
+
+    time_s: np.ndarray  # (k,) from the release command
+    y1_m: np.ndarray  # (n, k) motor encoder
+    y2_m: np.ndarray  # (n, k) linear encoder
+    force_N: np.ndarray  # (n, k) load cell
+    release_s: np.ndarray  # (n,) when the magnet actually let go (not visible to extraction)
+    true_y2_m: np.ndarray  # (n, k) for tests of the sensors only
+    true_force_N: np.ndarray  # (n, k)
+    # per controller tick (the last sample commands nothing): the command clipped at 0 or
+    # at motor_force_max_N, and the PDE damping raised to the controller's floor
+    motor_saturated: np.ndarray | None = None  # (n, k) bool
+    damping_at_floor: np.ndarray | None = None  # (n, k) bool
+    # the recording chain's velocities (recording_velocity_filter_Hz > 0), else None
+    v1_m_s: np.ndarray | None = None  # (n, k)
+    v2_m_s: np.ndarray | None = None  # (n, k)
+
+
+# --- friction ---------------------------------------------------------------------------------
+
+def _coulomb_impulse(v, coulomb_N, mass_kg, h, stribeck_N=0.0, stribeck_velocity_m_s=1.0):
+    """Velocity after a dry-friction impulse of at most F_f h: stops (sticks) or slows.
+
+    F_f = F_c without Stribeck friction; with it F_f(v) = F_c + F_s exp(-(v / v_s)^2), so a
+    node at rest sticks until the net force exceeds the static friction F_c + F_s and the
+    friction falls towards F_c as it slides (the Stribeck curve)."""
+    F = coulomb_N
+    if np.any(np.asarray(stribeck_N) != 0):
+        F = coulomb_N + stribeck_N * np.exp(-((v / stribeck_velocity_m_s) ** 2))
+    dv = F * h / mass_kg
+    return np.where(np.abs(v) <= dv, 0.0, v - np.sign(v) * dv)
+
+
+def friction_compensation_N(rig: "Rig", v_f_m_s, force_error_N):
+    """The controller's feed-forward of the motor's expected dry friction (N at the rope,
+    added to the command), from the nominal friction F_c = motor_coulomb_N (the controller
+    cannot know a run's scatter):
+
+    * while the encoder shows motion (|v_f| > friction_compensation_velocity_m_s), the sliding
+      term against it: -friction_compensation_fraction * F_c * sign(v_f);
+    * at standstill, the breakaway term along the motion the force error asks for:
+      friction_compensation_standstill_fraction * F_c * clip(e / e_0, -1, 1), e = target -
+      measured force, e_0 = friction_compensation_force_N.
+
+    The two fractions are separate values because a controller's static and sliding friction
+    estimates come from different tests (breakaway, constant speed).  What the terms leave is
+    the residual friction: the run's friction less the term."""
+    F_slide = rig.friction_compensation_fraction * rig.motor_coulomb_N
+    F_rest = rig.friction_compensation_standstill_fraction * rig.motor_coulomb_N
+    moving = np.abs(v_f_m_s) > rig.friction_compensation_velocity_m_s
+    at_rest = np.clip(force_error_N / rig.friction_compensation_force_N, -1.0, 1.0)
+    return np.where(moving, -F_slide * np.sign(v_f_m_s), F_rest * at_rest)
+
+
+# --- per-run values, sensors, controller --------------------------------------------------------
+
+def _load_side(rig: Rig, load_kind, load, scatter):
+    """Mass m3 (kg), constant force (N, None: motor 2's lagged force), Coulomb (N) and viscous
+    (N s/m) friction of the load side per run: the weight over the wheel (QR_M) or motor 2
+    (QR_F).  ``scatter``: the seeded per-run friction variation."""
+    n = load.size
+    if load_kind == "qrm":
+        m3 = load + rig.wheel_mass_kg
+        F3_const = load * G_M_S2
+        # bearing friction and rope bending at the wheel grow with the rope load ~ M g
+        Fc3 = scatter(rig.wheel_friction_coefficient) * load * G_M_S2
+        c3 = np.zeros(n)
+    elif load_kind == "qrf":
+        m3 = np.full(n, rig.motor2_mass_kg)
+        F3_const = None
+        Fc3 = np.zeros(n)
+        c3 = scatter(rig.motor2_viscous_N_s_m)
+    else:
+        raise ValueError(f"unknown load kind {load_kind!r}")
+    return m3, F3_const, Fc3, c3
+
+
+@dataclass
+class _RunValues:
+    """Everything that differs between runs, drawn from the seeded generator in a fixed order
+    (the order is part of the recordings' bits)."""
+
+    Fc1: np.ndarray  # motor Coulomb friction at the rope (N)
+    c1: np.ndarray  # motor viscous friction (N s/m)
+    Fc2: np.ndarray  # carriage guide friction (N)
+    release_s: np.ndarray  # magnet release after the command (s)
+    noise_N: np.ndarray  # (n, k) load cell noise
+    m3: np.ndarray  # load-side mass (kg)
+    F3_const: np.ndarray | None  # weight (N), or None: motor 2's lagged force
+    Fc3: np.ndarray  # load-side Coulomb friction (N)
+    c3: np.ndarray  # load-side viscous friction (N s/m)
+
+
+def _run_values(rig: Rig, load_kind, load, n_ticks, rng) -> _RunValues:
+    n = load.size
+
+    def scatter(x):  # x: a scalar or one value per run (design studies)
+        if rig.friction_variation <= 0 or np.all(np.asarray(x) == 0):
+            return np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+        return x * np.clip(1.0 + rig.friction_variation * rng.standard_normal(n), 0.0, None)
+
+    Fc1, c1 = scatter(rig.motor_coulomb_N), scatter(rig.motor_viscous_N_s_m)
+    Fc2 = scatter(rig.carriage_coulomb_N)
+    release = np.maximum(0.0, rig.magnet_delay_s + rig.magnet_jitter_s * rng.standard_normal(n))
+    noise = rig.loadcell_noise_N * rng.standard_normal((n, n_ticks))
+    return _RunValues(Fc1, c1, Fc2, release, noise, *_load_side(rig, load_kind, load, scatter))
+
+
+def _sensors(rig: Rig, y1_start, y1, y2, F_true, noise_N):
+    """Readings at the start of a period: the rotary encoder's y1 (steps from the start), the
+    linear encoder's y2 and the noisy, quantised load cell (m, m, N)."""
+    q1, q2, qF = rig.encoder_step_m, rig.linear_encoder_resolution_m, rig.loadcell_resolution_N
+    y1m = y1_start - q1 * np.floor((y1_start - y1) / q1 + 1e-9)
+    y2m = q2 * np.floor(y2 / q2 + 1e-9)
+    Fm = F_true + noise_N
+    if qF > 0:
+        Fm = qF * np.round(Fm / qF)
+    return y1m, y2m, Fm
+
+
+def _command_N(muscle, F_AE, Fm, v_f, motor_force_max_N,
+               damping_floor_fraction=0.05, compensation=None):
+    """The controller's AE + PDE force law from its own readings (Eqs. 4-6): the motor command
+    (N), whether it saturated, whether the damping was raised to the floor.  ``compensation``:
+    a callable (target force, N) -> friction feed-forward (N) added to the command."""
+    d = pde_damping_N_s_m(Fm, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)  # Eq. 5
+    d_floor = damping_floor_fraction * muscle.R_PDE * muscle.D_PDE_max_N_s_m
+    floor_hit = d < d_floor
+    d = np.maximum(d, d_floor)
+    F_raw = F_AE + d * v_f  # Eqs. 4, 6
+    if compensation is not None:
+        F_raw = F_raw + compensation(F_raw)
+    F_cmd = np.clip(F_raw, 0.0, motor_force_max_N)  # Eq. 1: the rope only pulls
+    return F_cmd, (F_raw < 0.0) | (F_raw > motor_force_max_N), floor_hit
+
+
+class _Controller:
+    """The 1 kHz loop: the encoder's y1 differentiated and low-passed (first order,
+    velocity_filter_Hz), the force law of ``_command_N`` and the friction feed-forward."""
+
+    def __init__(self, rig: Rig, muscle, n):
+        self.rig, self.muscle = rig, muscle
+        self.dt = 1.0 / rig.control_rate_Hz
+        self.alpha = 1.0 - np.exp(-2.0 * np.pi * rig.velocity_filter_Hz * self.dt)
+        self.F_AE = ae_force_N(muscle.q_AE, muscle.F_max_N)  # Eq. 6
+        self.y1m_prev = None
+        self.v_f = np.zeros(n)
+
+    def command(self, y1m, Fm):
+        """(F_cmd, saturated, damping at floor) from this tick's readings."""
+        n = y1m.size
+        v_raw = np.zeros(n) if self.y1m_prev is None else (y1m - self.y1m_prev) / self.dt
+        self.y1m_prev = y1m
+        self.v_f = self.v_f + self.alpha * (v_raw - self.v_f)
+        comp = None
+        if (self.rig.friction_compensation_fraction != 0
+                or self.rig.friction_compensation_standstill_fraction != 0):
+            v_f = self.v_f
+
+            def comp(target_N):
+                return friction_compensation_N(self.rig, v_f, target_N - Fm)
+
+        return _command_N(self.muscle, self.F_AE, Fm, self.v_f, self.rig.motor_force_max_N,
+                          self.rig.damping_floor_fraction, comp)
+
+
+# --- plant ------------------------------------------------------------------------------------
+
+@dataclass
+class _Plant:
+    """The mechanical state of every run (SI): motor rope end y1, carriage y2, load y3, their
+    velocities, motor 1's rope force T, motor 2's force Fe, the load cell's lagged force."""
+
+    y1: np.ndarray
+    v1: np.ndarray
+    y2: np.ndarray
+    v2: np.ndarray
+    y3: np.ndarray
+    v3: np.ndarray
+    T: np.ndarray
+    Fe: np.ndarray
+    F_cell: np.ndarray
+
+
+def _initial_plant(rig: Rig, geometry, load_kind, load, F3_const) -> _Plant:
+    """SE slack, motor at rest, the load hanging on the stretched wire, forces settled."""
+    n = load.size
+    y1 = np.full(n, geometry.l_CE_hold_m - geometry.l_SE0_m + geometry.initial_slack_m)
+    y2 = np.full(n, geometry.l_CE_hold_m)
+    F3_initial = F3_const if F3_const is not None else load
+    y3 = y2 + rig.wire_rest_length_m + F3_initial / rig.wire_stiffness_N_m
+    Fe = load.copy() if load_kind == "qrf" else np.zeros(n)  # motor 2 force, settled
+    return _Plant(y1, np.zeros(n), y2, np.zeros(n), y3, np.zeros(n), np.zeros(n), Fe,
+                  np.zeros(n))
+
+
+class _Mechanics:
+    """Forces and accelerations of the plant, one RK4 period with exact lags, friction."""
+
+    def __init__(self, rig: Rig, muscle, geometry, load_kind, load, rv: _RunValues):
+        self.rig, self.load_kind, self.load, self.rv = rig, load_kind, load, rv
+        self.k, self.l0 = muscle.k_SE_N_m, geometry.l_SE0_m
+        self.m1, self.m2 = rig.motor_mass_kg, rig.carriage_mass_kg
+        self.tau_i = 1.0 / (2.0 * np.pi * rig.current_bandwidth_Hz)
+        self.tau_2 = 1.0 / (2.0 * np.pi * rig.motor2_bandwidth_Hz)
+        self.h = 1.0 / (rig.control_rate_Hz * rig.substeps)
+
+    def se_force(self, y1, v1, y2, v2):
+        ext = y2 - y1 - self.l0
+        taut = ext > 0
+        return np.where(taut, np.maximum(0.0, self.k * ext + self.rig.se_damping_N_s_m
+                                         * (v2 - v1)), 0.0)  # Eq. 16 + serial damping
+
+    def accelerations(self, y1, v1, y2, v2, y3, v3, T, Fe, held):
+        rig, rv = self.rig, self.rv
+        F_se = self.se_force(y1, v1, y2, v2)
+        a1 = (F_se - T - rv.c1 * v1) / self.m1
+        stretch = y3 - y2 - rig.wire_rest_length_m
+        F_w = np.where(stretch > 0, np.maximum(
+            0.0, rig.wire_stiffness_N_m * stretch + rig.wire_damping_N_s_m * (v3 - v2)), 0.0)
+        a2 = (F_w - F_se) / self.m2
+        F3 = rv.F3_const if rv.F3_const is not None else Fe
+        a3 = (F3 - F_w - rv.c3 * v3) / rv.m3
+        return a1, np.where(held, 0.0, a2), np.where(held, 0.0, a3)
+
+    def derivs(self, st, T, Fe, held):
+        y1, v1, y2, v2, y3, v3 = st
+        a1, a2, a3 = self.accelerations(y1, v1, y2, v2, y3, v3, T, Fe, held)
+        return (v1, a1, np.where(held, 0.0, v2), a2, np.where(held, 0.0, v3), a3)
+
+    def substep(self, p: _Plant, t_s, F_cmd):
+        """One RK4 substep with the command held (ZOH); the lags exact; dry friction as a
+        bounded impulse afterwards (stick or slip)."""
+        rig, rv, h = self.rig, self.rv, self.h
+        held = t_s < rv.release_s
+
+        def lag(x0, target, tau, dtau):
+            return target + (x0 - target) * np.exp(-dtau / tau)
+
+        T_mid, T_end = lag(p.T, F_cmd, self.tau_i, 0.5 * h), lag(p.T, F_cmd, self.tau_i, h)
+        qrf = self.load_kind == "qrf"
+        Fe_mid = lag(p.Fe, self.load, self.tau_2, 0.5 * h) if qrf else p.Fe
+        Fe_end = lag(p.Fe, self.load, self.tau_2, h) if qrf else p.Fe
+        st = (p.y1, p.v1, p.y2, p.v2, p.y3, p.v3)
+        k1 = self.derivs(st, p.T, p.Fe, held)
+        k2 = self.derivs(_add(st, k1, 0.5 * h), T_mid, Fe_mid, held)
+        k3 = self.derivs(_add(st, k2, 0.5 * h), T_mid, Fe_mid, held)
+        k4 = self.derivs(_add(st, k3, h), T_end, Fe_end, held)
+        y1, v1, y2, v2, y3, v3 = (x + h / 6.0 * (a + 2.0 * b + 2.0 * c + e)
+                                  for x, a, b, c, e in zip(st, k1, k2, k3, k4))
+        v1n = _coulomb_impulse(v1, rv.Fc1, self.m1, h, rig.motor_stribeck_N,
+                               rig.motor_stribeck_velocity_m_s)
+        v2n = np.where(held, 0.0, _coulomb_impulse(v2, rv.Fc2, self.m2, h))
+        v3n = np.where(held, 0.0, _coulomb_impulse(v3, rv.Fc3, rv.m3, h))
+        p.y1, p.y2, p.y3 = y1 + (v1n - v1) * h, y2 + (v2n - v2) * h, y3 + (v3n - v3) * h
+        p.v1, p.v2, p.v3 = v1n, v2n, v3n
+        p.T, p.Fe = T_end, Fe_end
+        if rig.loadcell_bandwidth_Hz > 0:  # load cell + amplifier: first-order lag
+            a = 1.0 - np.exp(-2.0 * np.pi * rig.loadcell_bandwidth_Hz * h)
+            p.F_cell = p.F_cell + a * (self.se_force(p.y1, p.v1, p.y2, p.v2) - p.F_cell)
+
+
+def recording_chain_velocity_m_s(y_m, rate_Hz, cutoff_Hz, order):
+    """The recording chain's velocity of a sampled position (what a Simulink model can do in
+    real time): backward difference, then a causal Butterworth low-pass of ``order`` and
+    ``cutoff_Hz``, started at rest (positions are held before release)."""
+    from scipy.signal import butter, lfilter
+
+    dy = np.diff(y_m, axis=-1, prepend=y_m[..., :1]) * rate_Hz
+    b, a = butter(int(order), float(cutoff_Hz), fs=float(rate_Hz))
+    return lfilter(b, a, dy, axis=-1)
+
+
+def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng):
+    """Run the rig for n conditions at once and return its 1 kHz recordings.
+
+    load_kind: "qrf" (``load`` = F_ext_N per run, second motor) or "qrm" (``load`` =
+    mass_kg per run, weight over the wheel).  Time runs from -t_release_s (SE slack, q_AE = 1)
+    to t_after_s after the release command.  Per tick: sensors, controller, one period of
+    the plant (``rig.substeps`` RK4 substeps).
+    """
+    load = np.asarray(load, dtype=float)
+    n = load.size
+    dt = 1.0 / rig.control_rate_Hz
+    n_ticks = int(round((t_release_s + t_after_s) * rig.control_rate_Hz)) + 1
+    time = np.round(-t_release_s + dt * np.arange(n_ticks), 9)
+    h = dt / rig.substeps
+    rv = _run_values(rig, load_kind, load, n_ticks, rng)
+    mech = _Mechanics(rig, muscle, geometry, load_kind, load, rv)
+    ctrl = _Controller(rig, muscle, n)
+    p = _initial_plant(rig, geometry, load_kind, load, rv.F3_const)
+    y1_start = p.y1.copy()
+    out = {k: np.empty((n, n_ticks)) for k in ("y1", "y2", "F", "true_y2", "true_F")}
+    sat = np.zeros((n, n_ticks), dtype=bool)
+    floor_hit = np.zeros((n, n_ticks), dtype=bool)
+    for i in range(n_ticks):
+        F_true = mech.se_force(p.y1, p.v1, p.y2, p.v2)
+        F_read = p.F_cell if rig.loadcell_bandwidth_Hz > 0 else F_true
+        y1m, y2m, Fm = _sensors(rig, y1_start, p.y1, p.y2, F_read, rv.noise_N[:, i])
+        out["y1"][:, i], out["y2"][:, i], out["F"][:, i] = y1m, y2m, Fm
+        out["true_y2"][:, i], out["true_F"][:, i] = p.y2, F_true
+        if i == n_ticks - 1:
+            break
+        F_cmd, sat[:, i], floor_hit[:, i] = ctrl.command(y1m, Fm)
+        for s in range(rig.substeps):
+            mech.substep(p, time[i] + s * h, F_cmd)
+    v1 = v2 = None
+    if rig.recording_velocity_filter_Hz > 0:
+        v1, v2 = (recording_chain_velocity_m_s(out[k], rig.control_rate_Hz,
+                                               rig.recording_velocity_filter_Hz,
+                                               rig.recording_velocity_filter_order)
+                  for k in ("y1", "y2"))
+    return Recording(time, out["y1"], out["y2"], out["F"], rv.release_s, out["true_y2"],
+                     out["true_F"], sat, floor_hit, v1, v2)
+
+
+def _add(st, ks, f):
+    return tuple(x + f * dx for x, dx in zip(st, ks))
+
+
+def _seeded_rng(seed, muscle_name, dataset):
+    """A Generator for one (muscle, dataset) stream: independent of run order and of -j."""
+    import hashlib
+
+    key = int.from_bytes(hashlib.sha256(f"{muscle_name}/{dataset}".encode()).digest()[:8], "big")
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), key])))
+
+
+class _StackedNormal:
+    """Standard-normal draws for runs of several seeds stacked along the run axis.
+
+    ``emulate`` asks its generator for one draw per run (shape (n,) or (n, k)); this gives
+    run block j (``counts[j]`` runs) the draws of generator j, in the same order as if that
+    seed were emulated alone, so stacking seeds changes no run's noise.
+    """
+
+    def __init__(self, rngs, counts):
+        self.rngs, self.counts = list(rngs), [int(c) for c in counts]
+
+    def standard_normal(self, size):
+        shape = (size,) if np.isscalar(size) else tuple(size)
+        return np.concatenate([g.standard_normal((c, *shape[1:]))
+                               for g, c in zip(self.rngs, self.counts)], axis=0)
+
+
+def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=None):
+    """Long table in the contract's recording schema (SPEC section 5), with ``seed`` per run
+    when given."""
+    n, k = rec.y1_m.shape
+    run = np.repeat(np.arange(n), k)
+    out = {
+        "run_id": run,
+        condition_name: np.repeat(np.asarray(conditions, dtype=float), k),
+        "repeat": np.repeat(np.asarray(repeats, dtype=np.int64), k),
+        "time_s": np.tile(rec.time_s, n),
+        "y1_m": rec.y1_m.ravel(),
+        "y2_m": rec.y2_m.ravel(),
+        "force_N": rec.force_N.ravel(),
+        "motor_saturated": rec.motor_saturated.ravel(),
+        "damping_at_floor": rec.damping_at_floor.ravel(),
+    }
+    if rec.v2_m_s is not None:  # the recording chain's velocities (recording_velocity_*)
+        out["v1_m_s"], out["v2_m_s"] = rec.v1_m_s.ravel(), rec.v2_m_s.ravel()
+    if seeds is not None:
+        out["seed"] = np.repeat(np.asarray(seeds, dtype=np.int64), k)
+    return out
+
+
+def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, t_after_s,
+           seed):
+    """Every condition ``repeats`` times (condition-major) for one seed or a list of seeds
+    (seed-major blocks, all runs advanced together; each block's noise is its seed's alone)."""
+    c = np.repeat(np.asarray(conditions, dtype=float), repeats)
+    rep = np.tile(np.arange(repeats), len(conditions))
+    seeds = [int(seed)] if np.isscalar(seed) else [int(x) for x in seed]
+    rng = _StackedNormal([_seeded_rng(x, muscle.name, kind) for x in seeds], [c.size] * len(seeds))
+    rec = emulate(muscle, geometry, rig, kind, np.tile(c, len(seeds)), t_release_s, t_after_s,
+                  rng)
+    table = recording_table(rec, name, np.tile(c, len(seeds)), np.tile(rep, len(seeds)),
+                            None if np.isscalar(seed) else np.repeat(seeds, c.size))
+    return table, rec
+
+
+def saturation_per_run(recordings):
+    """Per run_id the controller samples at the motor's force limit (0 or motor_force_max_N)
+    and at the damping floor, in the whole run and from the release command on (the pre-phase
+    clips at 0 N while the motor takes up the SE's slack); zeros for recordings without these
+    columns (external data)."""
+    import pandas as pd
+
+    runs = pd.Index(sorted(recordings["run_id"].unique()), name="run_id")
+    out = pd.DataFrame(index=runs)
+    after = recordings["time_s"].to_numpy() >= 0.0
+    for c, name in (("motor_saturated", "n_motor_saturated"),
+                    ("damping_at_floor", "n_damping_floor")):
+        flag = recordings[c].to_numpy(bool) if c in recordings else np.zeros(after.size, bool)
+        for suffix, sel in (("", flag), ("_after_release", flag & after)):
+            n = pd.Series(sel, index=recordings.index).groupby(recordings["run_id"]).sum()
+            out[name + suffix] = n.reindex(runs, fill_value=0).astype(np.int64).to_numpy()
+    return out
+
+
+def negative_tension(force_N):
+    """Where a measured force is below zero: never a tension (SPEC section 1), so no
+    operating point; the pipeline's and the calibration's fits leave these out."""
+    return np.asarray(force_N, dtype=float) < 0.0
+
+
+def flag_points(points, recordings, force_column):
+    """The hardware points with the saturation counts of their runs and a
+    ``negative_tension`` flag."""
+    sat = saturation_per_run(recordings)
+    out = points.join(sat, on="run_id")
+    out["negative_tension"] = negative_tension(out[force_column])
+    return out
+
+
+def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed):
+    """QR_F on the rig: every force ``repeats`` times (run order: force-major); ``seed`` one
+    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    return _sweep(muscle, geometry, rig, "qrf", "F_ext_N", forces_N, repeats, t_release_s,
+                  t_after_s, seed)
+
+
+def qrm_sweep(muscle, geometry, rig, masses_kg, repeats, t_release_s, t_after_s, seed):
+    """QR_M on the rig: every mass ``repeats`` times (run order: mass-major); ``seed`` one
+    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    return _sweep(muscle, geometry, rig, "qrm", "mass_kg", masses_kg, repeats, t_release_s,
+                  t_after_s, seed)
