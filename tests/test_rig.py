@@ -275,6 +275,6 @@ def test_streams_per_muscle_and_dataset(muscle, geometry, default_rig, qrf_rec, 
     tab_o, _ = rig.qrf_sweep(other, geometry, default_rig, [2.0, 8.0], 2, T_REL_SHORT,
                              T_AFTER_SHORT, seed=7)
     assert not np.array_equal(tab_o["force_N"], qrf_rec[0]["force_N"])
-    a = rig._seeded_rng(7, muscle.name, "qrf").standard_normal(8)
-    b = rig._seeded_rng(7, muscle.name, "qrm").standard_normal(8)
+    a = rig.seeded_rng(7, muscle.name, "qrf").standard_normal(8)
+    b = rig.seeded_rng(7, muscle.name, "qrm").standard_normal(8)
     assert not np.array_equal(a, b)

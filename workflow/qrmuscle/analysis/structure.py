@@ -43,7 +43,7 @@ import pandas as pd
 
 from ..physics import model
 from ..numerics.integrate import STATUS_FAILED, Events, solve_batch
-from ..protocols.quick_release import _se_switch_g, _switch_mode
+from ..protocols.quick_release import se_switch_g, switch_mode
 from ..physics.theory import G_M_S2, hill_A_N, hill_B_m_s
 
 PARAMETERS = ("D_PDE_max_N_s_m", "R_PDE", "k_SE_N_m", "F_max_N")
@@ -220,8 +220,8 @@ def qrm_after_release(thetas, masses_kg, t_eval, tol=SOLVER_TOL):
     p = _lane_params(th, masses_kg)
     n = p["mass_kg"].size
     y0 = np.column_stack([np.zeros(n), p["F_max_N"], np.zeros(n)])
-    ev = Events(fun=lambda t, y, p: _se_switch_g(y, p)[:, None], direction=(-1,),
-                terminal=(True,), on_terminal=_switch_mode)
+    ev = Events(fun=lambda t, y, p: se_switch_g(y, p)[:, None], direction=(-1,),
+                terminal=(True,), on_terminal=switch_mode)
     res = solve_batch(model.rhs_qrm, 0.0, y0, float(t_eval[-1]), p, tol, tol, events=ev,
                       t_eval=t_eval, max_steps=200_000)
     if np.any(res.status == STATUS_FAILED):
@@ -247,7 +247,7 @@ class Problem:
             t_fine_s, t_end_s = t_plane_s
             self.t_eval = np.union1d(np.linspace(0.0, t_fine_s, PLANE_FINE_SAMPLES),
                                      np.linspace(0.0, t_end_s, 1001))
-            self._branch = [_falling_branch(r.channels["force_N"][0],
+            self.branch = [_falling_branch(r.channels["force_N"][0],
                                             r.channels["force_N"][1]) for r in runs]
         parts, data, self._offsets, self.slices, n = [], [], [], [], 0
         for i, r in enumerate(runs):
@@ -255,7 +255,7 @@ class Problem:
                 if mode in ("plane", "qrf") and name == "force_N":
                     continue
                 if mode == "plane":  # one residual per point: its scaled distance
-                    x, sd = np.zeros(self._branch[i].size), 1.0
+                    x, sd = np.zeros(self.branch[i].size), 1.0
                 data.append(x)
                 parts.append(np.full(x.size, sd))
                 if name == "dy2_m":
@@ -280,7 +280,7 @@ class Problem:
             d = self._data
             return float(np.sum(w * (d - np.average(d, weights=w)) ** 2))
         tot = 0.0
-        for r, b in zip(self.runs, self._branch):
+        for r, b in zip(self.runs, self.branch):
             for x, sd in (r.channels["velocity_m_s"], r.channels["force_N"]):
                 tot += float(np.sum(((x[b] - x[b].mean()) / sd) ** 2))
         return tot
@@ -320,7 +320,7 @@ class Problem:
         Y = qrm_after_release(th, self.loads, self.t_eval, tol or SOLVER_TOL)
         out, offs = [], []
         for i, r in enumerate(self.runs):
-            b = self._branch[i]
+            b = self.branch[i]
             (vd, sv), (Fd, sF) = r.channels["velocity_m_s"], r.channels["force_N"]
             P = np.column_stack([vd[b] / sv, Fd[b] / sF])
             d = np.empty((th.shape[0], b.size))

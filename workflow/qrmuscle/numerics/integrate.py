@@ -31,9 +31,10 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-# Dormand-Prince 5(4) tableau (as SciPy's RK45 / MATLAB's ode45).
-_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
-_A = [
+# Dormand-Prince 5(4) tableau (as SciPy's RK45 / MATLAB's ode45), public: the compiled kernel
+# (qrm_kernel) uses the same coefficients.
+DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+DP_A = [
     [],
     [1 / 5],
     [3 / 40, 9 / 40],
@@ -41,12 +42,12 @@ _A = [
     [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729],
     [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
 ]
-_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
-_E = np.array(
+DP_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+DP_E = np.array(
     [-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40]
 )
 # Shampine's quartic dense output: y(t0 + x h) = y0 + h * sum_k Q_k x^(k+1), Q = K^T P.
-_P = np.array(
+DP_P = np.array(
     [
         [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
         [0, 0, 0, 0],
@@ -60,17 +61,17 @@ _P = np.array(
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 _ERR_EXP = -1.0 / 5.0  # error estimate is of order 4
 # Root finding on the interpolant: Anderson-Bjorck regula falsi, then plain bisection after
-# _SECANT_ITERATIONS, until the bracket is at most _ROOT_XTOL (two ulps at x ~ 1) wide.
+# _SECANT_ITERATIONS, until the bracket is at most ROOT_XTOL (two ulps at x ~ 1) wide.
 _ROOT_ITERATIONS = 100
 _SECANT_ITERATIONS = 30
-_ROOT_XTOL = 2.3e-16
+ROOT_XTOL = 2.3e-16
 _ROOT_GRID = 4
 _TINY = np.finfo(float).tiny
 # Nonzero tableau entries as (stage, coefficient) pairs, in stage order.
-_A_NZ = [[(j, a) for j, a in enumerate(row) if a != 0.0] for row in _A]
-_B_NZ = [(j, b) for j, b in enumerate(_B) if b != 0.0]
-_E_NZ = [(j, e) for j, e in enumerate(_E) if e != 0.0]
-_P_NZ = [(s, _P[s]) for s in range(_P.shape[0]) if np.any(_P[s] != 0.0)]
+_A_NZ = [[(j, a) for j, a in enumerate(row) if a != 0.0] for row in DP_A]
+_B_NZ = [(j, b) for j, b in enumerate(DP_B) if b != 0.0]
+_E_NZ = [(j, e) for j, e in enumerate(DP_E) if e != 0.0]
+_P_NZ = [(s, DP_P[s]) for s in range(DP_P.shape[0]) if np.any(DP_P[s] != 0.0)]
 
 STATUS_RUNNING, STATUS_DONE, STATUS_STOPPED, STATUS_FAILED = 0, 1, 2, -1
 
@@ -137,7 +138,7 @@ def _take(p: Mapping, idx):
     return {k: v[idx] for k, v in p.items()}
 
 
-def _select(cond, a, b):
+def select(cond, a, b):
     """``a`` where ``cond`` else ``b``: np.where on arrays; a scalar branch in the compiled
     kernel (``qrm_kernel`` registers the numba implementation), so the controller and the
     starting step below are one source for both engines."""
@@ -153,26 +154,26 @@ def step_factor(en, finite, rejected_before):
     or scalars (compiled kernel).
     """
     zero = en == 0.0
-    en_pos = _select(zero, 1.0, en)  # no 0 ** negative power (numba has no errstate)
-    fac = _select(zero, _MAX_FACTOR, _SAFETY * en_pos**_ERR_EXP)
-    fac = _select(finite, fac, _MIN_FACTOR)
+    en_pos = select(zero, 1.0, en)  # no 0 ** negative power (numba has no errstate)
+    fac = select(zero, _MAX_FACTOR, _SAFETY * en_pos**_ERR_EXP)
+    fac = select(finite, fac, _MIN_FACTOR)
     fac_acc = np.minimum(_MAX_FACTOR, fac)
-    fac_acc = _select(rejected_before, np.minimum(1.0, fac_acc), fac_acc)
+    fac_acc = select(rejected_before, np.minimum(1.0, fac_acc), fac_acc)
     fac_rej = np.maximum(_MIN_FACTOR, np.minimum(fac, 1.0))
-    return _select(finite & (en <= 1.0), fac_acc, fac_rej)
+    return select(finite & (en <= 1.0), fac_acc, fac_rej)
 
 
 def starting_step_guess(d0, d1):
     """First guess h0 of the starting step from d0 = rms(y0 / scale), d1 = rms(f0 / scale)
     (Hairer, Norsett & Wanner, Solving ODEs I, II.4; SciPy's select_initial_step)."""
-    return _select((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / np.maximum(d1, 1e-300))
+    return select((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / np.maximum(d1, 1e-300))
 
 
 def starting_step(h0, d1, d2, span):
     """Starting step from the guess h0, d1 and d2 = rms((f(y0 + h0 f0) - f0) / scale) / h0,
     at most ``span`` (the time left): min(100 h0, (0.01 / max(d1, d2))^(1/5), span)."""
     dm = np.maximum(d1, d2)
-    h1 = _select(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
+    h1 = select(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
                  (0.01 / np.maximum(dm, 1e-300)) ** (1.0 / 5.0))
     return np.minimum(np.minimum(100 * h0, h1), span)
 
@@ -232,9 +233,9 @@ def _locate_roots(g_of_x, g_lo, g_hi):
     ``g_of_x(x, idx)`` evaluates the functions of pairs ``idx`` (all pairs if None) at the
     fractions x; ``g_lo = g(0) > 0`` and ``g_hi = g(1) <= 0`` (sign-normalised).  One call on
     a grid of _ROOT_GRID - 1 interior points brackets each pair's first sign change; then
-    Anderson-Bjorck regula falsi steps, kept at least a quarter of _ROOT_XTOL inside the
+    Anderson-Bjorck regula falsi steps, kept at least a quarter of ROOT_XTOL inside the
     bracket and replaced by bisection after _SECANT_ITERATIONS, shrink each bracket [lo, hi]
-    (g(lo) > 0 >= g(hi) throughout) until it is _ROOT_XTOL wide or g(hi) = 0.  Returns hi,
+    (g(lo) > 0 >= g(hi) throughout) until it is ROOT_XTOL wide or g(hi) = 0.  Returns hi,
     the first point at or past the root, as bisection does.  A finished pair is frozen: its
     result depends on its own values only.
     """
@@ -253,7 +254,7 @@ def _locate_roots(g_of_x, g_lo, g_hi):
     hi, f_hi = x_all[rows, j + 1], g_all[rows, j + 1]
     side = np.zeros(k)  # +1: hi moved last, -1: lo moved last
     active = (f_hi < 0.0) & (f_lo > 0.0)
-    eps = 0.25 * _ROOT_XTOL
+    eps = 0.25 * ROOT_XTOL
     ia = np.nonzero(active)[0]  # only unfinished pairs are evaluated (elementwise: same bits)
     with np.errstate(divide="ignore", invalid="ignore"):
         for it in range(_ROOT_ITERATIONS):
@@ -282,7 +283,7 @@ def _locate_roots(g_of_x, g_lo, g_hi):
             a_lo, a_flo = np.where(under, x, a_lo), np.where(under, g, a_flo)
             a_side = np.where(over, 1.0, np.where(under, -1.0, a_side))
             lo[ia], hi[ia], f_lo[ia], f_hi[ia], side[ia] = a_lo, a_hi, a_flo, a_fhi, a_side
-            still = (a_hi - a_lo > _ROOT_XTOL) & (a_fhi != 0.0) & np.isfinite(g)
+            still = (a_hi - a_lo > ROOT_XTOL) & (a_fhi != 0.0) & np.isfinite(g)
             ia = ia[still]
     return hi
 
@@ -513,7 +514,7 @@ def _attempt_step(rhs, lanes, K):
     K[0] = lanes.f
     hc = _rows(ha, m)
     for s in range(1, 6):
-        K[s] = rhs(ta + _C[s] * ha, ya + hc * _combine(K, _A_NZ[s]), pa)
+        K[s] = rhs(ta + DP_C[s] * ha, ya + hc * _combine(K, _A_NZ[s]), pa)
     y_new = ya + hc * _combine(K, _B_NZ)
     t_new = ta + ha
     K[6] = rhs(t_new, y_new, pa)

@@ -11,7 +11,7 @@ of one known right-hand side, so here the same method runs compiled (numba):
   (safety 0.9, factors 0.2-10, no growth right after a rejection) and starting step (Hairer,
   Norsett & Wanner, as SciPy) as ``integrate.py``, applied per lane: the controller and the
   starting step are the same source (``integrate.step_factor``, ``starting_step_guess``,
-  ``starting_step``), compiled here with a scalar ``integrate._select``;
+  ``starting_step``), compiled here with a scalar ``integrate.select``;
 * events on Shampine's quartic dense output, located by Anderson-Bjorck regula falsi to a
   bracket of 2.3e-16 of the step: the SE kink (Eq. 16) as a terminal event that switches the
   SE's mode and restarts there, every velocity minimum (the acceleration g - F_SE/m rises
@@ -29,13 +29,13 @@ from __future__ import annotations
 import numpy as np
 
 from .integrate import (
-    _A,
-    _B,
-    _C,
-    _E,
-    _P,
-    _ROOT_XTOL,
-    _select,
+    DP_A,
+    DP_B,
+    DP_C,
+    DP_E,
+    DP_P,
+    ROOT_XTOL,
+    select,
     starting_step,
     starting_step_guess,
     step_factor,
@@ -45,15 +45,15 @@ from ..physics.theory import G_M_S2
 STATUS_OK, STATUS_FAILED = 1, -1
 
 _A_ARR = np.zeros((7, 6))
-for _i, _row in enumerate(_A):
+for _i, _row in enumerate(DP_A):
     _A_ARR[_i, : len(_row)] = _row
 _C_ARR = np.zeros(7)
-_C_ARR[:6] = _C
+_C_ARR[:6] = DP_C
 _C_ARR[6] = 1.0
 _B_ARR = np.zeros(7)
-_B_ARR[:6] = _B
-_E_ARR = np.asarray(_E, dtype=float)
-_P_ARR = np.asarray(_P, dtype=float)
+_B_ARR[:6] = DP_B
+_E_ARR = np.asarray(DP_E, dtype=float)
+_P_ARR = np.asarray(DP_P, dtype=float)
 
 
 def _rhs(y, taut, F_AE, F_max, D_max, R, k, mass, out):
@@ -105,9 +105,9 @@ def _root(y0, h, Q, taut, mass, k, v_ss, conv_tol, which, g_lo, g_hi, ytmp, gtmp
     """First point x in (0, 1] at or past the root of event ``which`` (g_lo > 0 >= g_hi)."""
     lo, hi, f_lo, f_hi = 0.0, 1.0, g_lo, g_hi
     side = 0
-    eps = 0.25 * _ROOT_XTOL
+    eps = 0.25 * ROOT_XTOL
     for it in range(100):
-        if not (hi - lo > _ROOT_XTOL and f_hi != 0.0):
+        if not (hi - lo > ROOT_XTOL and f_hi != 0.0):
             break
         mid = 0.5 * (lo + hi)
         if it < 30:
@@ -286,12 +286,12 @@ _compiled = {}
 
 
 def _register_select():
-    """numba implementation of ``integrate._select`` on scalars (a branch), so the compiled
+    """numba implementation of ``integrate.select`` on scalars (a branch), so the compiled
     lane loop runs the same controller and starting-step source as ``solve_batch``."""
     from numba import types
     from numba.extending import overload
 
-    @overload(_select)
+    @overload(select)
     def _select_scalar(cond, a, b):
         if isinstance(cond, types.Boolean):
             return lambda cond, a, b: a if cond else b

@@ -95,13 +95,13 @@ def lane_params(muscle: Muscle, geometry: Geometry, n: int, **per_lane) -> dict:
     return {k: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for k, v in p.items()}
 
 
-def _se_switch_g(y, p):
+def se_switch_g(y, p):
     """Event function of the SE kink (Eq. 16): falls through 0 when the SE goes slack (taut
     mode) or becomes taut again (slack mode)."""
     return np.where(p["taut"] > 0.5, y[:, 1], -y[:, 1])
 
 
-def _switch_mode(lanes, event, t, y, params):
+def switch_mode(lanes, event, t, y, params):
     params["taut"][lanes] = 1.0 - params["taut"][lanes]
     return y, np.zeros(lanes.size, dtype=bool)
 
@@ -126,10 +126,10 @@ def isometric_prephase(muscle, geometry, solver, t_hold_s, n, t_eval=None, label
     y0 = np.column_stack(np.broadcast_arrays(y1_0, u0, 0.0, np.zeros(n))[:3]).astype(float)
     p = lane_params(muscle, geometry, n, taut=0.0 if geometry.initial_slack_m > 0 else 1.0)
     ev = Events(
-        fun=lambda t, y, p: _se_switch_g(y, p)[:, None],
+        fun=lambda t, y, p: se_switch_g(y, p)[:, None],
         direction=(-1,),
         terminal=(True,),
-        on_terminal=_switch_mode,
+        on_terminal=switch_mode,
     )
     # the held CE relaxes at the rate k_SE / d_PDE ~ k_SE / D_PDE,max near F_max (Eq. 13): a
     # stiff pre-phase (more explicit steps than solver.stiff_steps) runs on the implicit fallback
@@ -283,7 +283,7 @@ def _qrm_event_fun(kappa_targets, conv_tol):
         # oscillation energy about the steady state (F = m g, v = v_ss), a Lyapunov-like measure
         e_osc = 0.5 * m * (v2 - v_ss) ** 2 + 0.5 * (F - mg) ** 2 / p["k_SE_N_m"]
         g = np.empty((y.shape[0], EVENT_KAPPA0 + kappa_targets.size))
-        g[:, EVENT_SE_SWITCH] = _se_switch_g(y, p)
+        g[:, EVENT_SE_SWITCH] = se_switch_g(y, p)
         g[:, EVENT_VMAX] = F - mg  # acceleration g - F/m rises through 0: velocity minimum
         g[:, EVENT_CONVERGED] = np.sqrt(2.0 * e_osc / m) - conv_tol * np.abs(v_ss)
         # kappa_v = c  <=>  dy1/dt = (1 - c) dy2/dt  (Eq. 3), free of division by dy2/dt

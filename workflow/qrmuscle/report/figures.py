@@ -89,7 +89,7 @@ def fig4_qrm(par, sim_points, hw_points=None, hw_fit=None):
     return fig
 
 
-def _mass_colours(masses):
+def mass_colours(masses):
     norm = Normalize(vmin=float(np.min(masses)), vmax=float(np.max(masses)))
     return norm
 
@@ -99,7 +99,7 @@ def trajectories_figure(par, traj, points, title, convergence_marker="o", qrf_fi
     ``qrf_fit`` (the hardware QR_F fit) also that relation, which Fig. 5's convergence points
     are said to lie close on."""
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    norm = _mass_colours(points["mass_kg"])
+    norm = mass_colours(points["mass_kg"])
     vmax = float(-points["v_max_m_s"].min()) * 1.1
     _hyperbola(ax, par, 0.0, vmax=vmax, color=RED, lw=2, label=r"QR$_F$ / theory, $\kappa_v = 0$")
     if qrf_fit is not None:
@@ -176,7 +176,7 @@ def external_fv(name, curves, points, fits, F_max_N, load_name, k_SE_N_m=None,
     """
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
     qrm = load_name == "mass_kg"
-    norm = _mass_colours(points[load_name])
+    norm = mass_colours(points[load_name])
     vpts = -(points["v_max_m_s"] if qrm else points["velocity_m_s"])
     shown = curves[curves["time_s"] >= 0] if "time_s" in curves else curves
     vmax = 1.15 * max(float(vpts.max()), float((-shown["velocity_m_s"]).quantile(0.999)))

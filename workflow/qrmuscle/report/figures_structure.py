@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics import theory
-from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, _mass_colours, plt
+from .figures import GREEN, GREY, MASS_CMAP, RED, XLABEL, YLABEL, mass_colours, plt
 
 
 def _data_velocity(run):
@@ -111,7 +111,7 @@ def _panel_force_or_residuals(ax, out, curves, points, norm):
     else:  # the fit's own weighted residuals at the estimate (no new integration)
         r = out["result"]["r"]
         Fx = (np.concatenate([r_.channels["force_N"][0][b] for r_, b in
-                              zip(problem.runs, problem._branch)])
+                              zip(problem.runs, problem.branch)])
               if problem.mode == "plane" else points["force_N"].to_numpy())
         ax.plot(Fx, -r if problem.mode == "qrf" else r, ".", ms=2, color="k")
         ax.axhline(0, color=GREY, lw=0.8)
@@ -186,7 +186,7 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     theta = out["theta"]
     qrm = load_name == "mass_kg"
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.0), layout="constrained")
-    norm = _mass_colours(np.array([r.load for r in out["runs"]]))
+    norm = mass_colours(np.array([r.load for r in out["runs"]]))
     _panel_trajectories(axes[0], out, curves, points, theta, F_max_N, norm, qrm)
     _panel_force_or_residuals(axes[1], out, curves, points, norm)
     _panel_hill(axes[2], name, t, theta, points, fits, F_max_N, qrm)

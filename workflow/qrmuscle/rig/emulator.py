@@ -587,7 +587,7 @@ def _add(st, ks, f):
     return tuple(x + f * dx for x, dx in zip(st, ks))
 
 
-def _seeded_rng(seed, muscle_name, dataset):
+def seeded_rng(seed, muscle_name, dataset):
     """A Generator for one (muscle, dataset) stream: independent of run order and of -j."""
     import hashlib
 
@@ -642,7 +642,7 @@ def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, 
     c = np.repeat(np.asarray(conditions, dtype=float), repeats)
     rep = np.tile(np.arange(repeats), len(conditions))
     seeds = [int(seed)] if np.isscalar(seed) else [int(x) for x in seed]
-    rng = _StackedNormal([_seeded_rng(x, muscle.name, kind) for x in seeds], [c.size] * len(seeds))
+    rng = _StackedNormal([seeded_rng(x, muscle.name, kind) for x in seeds], [c.size] * len(seeds))
     rec = emulate(muscle, geometry, rig, kind, np.tile(c, len(seeds)), t_release_s, t_after_s,
                   rng)
     table = recording_table(rec, name, np.tile(c, len(seeds)), np.tile(rep, len(seeds)),

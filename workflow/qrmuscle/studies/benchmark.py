@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 from ..numerics import qrm_kernel
 from ..physics import model
 from ..numerics.integrate import Events, solve_batch
-from ..protocols.quick_release import _se_switch_g, _switch_mode, isometric_prephase, lane_params
+from ..protocols.quick_release import se_switch_g, switch_mode, isometric_prephase, lane_params
 from .sweep import sweep_masses_kg as benchmark_masses_kg  # masses over the weight limit's range
 from ..physics.theory import G_M_S2
 
@@ -49,13 +49,13 @@ def release_state(muscle, geometry, solver, t_release_s):
 
 def _vmax_events(t, y, p):
     g = np.empty((y.shape[0], 2))
-    g[:, 0] = _se_switch_g(y, p)  # SE kink (Eq. 16): terminal, switches the mode
+    g[:, 0] = se_switch_g(y, p)  # SE kink (Eq. 16): terminal, switches the mode
     g[:, 1] = model.se_force_state_N(y, p) - p["mass_kg"] * G_M_S2  # accel. zero: v minimum
     return g
 
 
 VMAX_EVENTS = Events(
-    fun=_vmax_events, direction=(-1, -1), terminal=(True, False), on_terminal=_switch_mode
+    fun=_vmax_events, direction=(-1, -1), terminal=(True, False), on_terminal=switch_mode
 )
 
 

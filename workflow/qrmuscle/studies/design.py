@@ -24,7 +24,7 @@ import pandas as pd
 
 from ..analysis import extract_common, extract_recordings, fit
 from ..protocols.quick_release import qrf_forces_N
-from ..rig.emulator import _seeded_rng, emulate, recording_table
+from ..rig.emulator import seeded_rng, emulate, recording_table
 
 FACTORS = ("control_rate_Hz", "motor_coulomb_scale", "encoder_counts_per_rev", "k_SE_scale",
            "frictionless_control_rate_Hz")
@@ -160,7 +160,7 @@ def run_rate(level_list, rate_Hz, muscle, geometry, rig, protocol, filt, fit_cfg
         load = np.tile(np.repeat(cond, reps), len(settings))
         rep = np.tile(np.arange(reps), cond.size * len(settings))
         # the same noise stream for every rate and setting: levels differ only by the factor
-        rng = CommonRandomNumbers(_seeded_rng(seed, muscle.name, f"design/{kind}"),
+        rng = CommonRandomNumbers(seeded_rng(seed, muscle.name, f"design/{kind}"),
                                   len(settings))
         rec = emulate(mus, geometry, rig_k, kind, load, protocol["t_release_s"], after, rng)
         table = pd.DataFrame(recording_table(rec, "F_ext_N" if kind == "qrf" else "mass_kg",
