@@ -1,4 +1,4 @@
-"""Extraction of operating points from recordings (qrmuscle.extract_recordings, the experimenter's view).
+"""Extraction of operating points from recordings (qrmuscle.analysis.extract_recordings, the experimenter's view).
 
 Known answers on synthetic 1 kHz recordings, no emulator involved.  The references are
 independent of scipy's Savitzky-Golay code: the filter is a local least-squares polynomial, so

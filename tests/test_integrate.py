@@ -1,4 +1,4 @@
-"""Batched Dormand-Prince 5(4) integrator (qrmuscle.integrate.solve_batch, Events).
+"""Batched Dormand-Prince 5(4) integrator (qrmuscle.numerics.integrate.solve_batch, Events).
 
 Reference solutions: SciPy's DOP853 at rtol = atol = 1e-12 (five orders below the tolerance
 under test, so its own error is negligible), SciPy's RK45 (same method and controller as ours:

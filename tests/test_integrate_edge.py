@@ -1,4 +1,4 @@
-"""Batched DOPRI5 (qrmuscle.integrate) on QR_M conditions and its edge cases.
+"""Batched DOPRI5 (qrmuscle.numerics.integrate) on QR_M conditions and its edge cases.
 
 References: SciPy's DOP853 at rtol = atol = 1e-12, restarted at every located SE switch
 (independent of the code under test), and the same lane integrated alone (per-lane step

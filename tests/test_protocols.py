@@ -1,4 +1,4 @@
-"""Quick-release protocols (qrmuscle.protocols): isometric pre-phase, QR_F, QR_M, spring-mass.
+"""Quick-release protocols (qrmuscle.protocols.quick_release): isometric pre-phase, QR_F, QR_M, spring-mass.
 
 Muscle: the paper's rat gastrocnemius (Sect. 2.2) with R_PDE, D_PDE,max from Eqs. 11-12 and
 k_SE = 2401 N/m; solver of record rtol = atol = 1e-7 (Sect. 2.3).

@@ -1,7 +1,7 @@
 """Numbers in prose come from artefacts (issue 10): the README's reproduction table and the
 per-seed table of docs/calibration.md are the default run's rendered artefacts, pasted between
 markers; the README's beyond-the-paper and structure numbers are rendered from the artefacts
-(qrmuscle.readme_numbers); the search numbers of docs/calibration.md are the shipped CSVs'.
+(qrmuscle.report.readme_numbers); the search numbers of docs/calibration.md are the shipped CSVs'.
 
 The artefacts are made by one run of the real workflow in a temporary directory (only the jobs
 those numbers need: about 40 s on two idle cores)."""

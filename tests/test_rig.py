@@ -1,4 +1,4 @@
-"""The emulated hardware rig (qrmuscle.rig): ideal limit, sensor quantisation, seeded runs.
+"""The emulated hardware rig (qrmuscle.rig.emulator): ideal limit, sensor quantisation, seeded runs.
 
 Muscle: the paper's rat gastrocnemius (Sect. 2.2), R_PDE and D_PDE,max from Eqs. 11-12,
 k_SE = 2401 N/m.  The ideal-limit tests compare the emulator, read through the pipeline's own

@@ -1,5 +1,5 @@
-"""Chunked QR_M sweeps (qrmuscle.sweep, rules sweep_chunk -> sweep_gather) and the
-integrator benchmark's table (qrmuscle.benchmark; its timings are not tested: speed is the
+"""Chunked QR_M sweeps (qrmuscle.studies.sweep, rules sweep_chunk -> sweep_gather) and the
+integrator benchmark's table (qrmuscle.studies.benchmark; its timings are not tested: speed is the
 benchmark's business, not a unit test's)."""
 
 from __future__ import annotations

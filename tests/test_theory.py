@@ -1,4 +1,4 @@
-"""Closed-form theory (qrmuscle.theory): Eqs. 7-12 and the spring-mass Appendix (A1-A11).
+"""Closed-form theory (qrmuscle.physics.theory): Eqs. 7-12 and the spring-mass Appendix (A1-A11).
 
 Haeufle et al. (2012), J. Bionic Eng. 9:211-223.  Tension positive, shortening negative.
 """

@@ -1,4 +1,4 @@
-"""The zoo page's table is rendered from artefacts (qrmuscle.zoo), not typed."""
+"""The zoo page's table is rendered from artefacts (qrmuscle.studies.zoo), not typed."""
 
 from __future__ import annotations
 

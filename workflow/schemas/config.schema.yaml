@@ -77,7 +77,7 @@ properties:
         type: integer
         minimum: 1
         description: >-
-          QR_M lanes (overdamped) and isometric pre-phases predicted (qrmuscle.stiffness) to
+          QR_M lanes (overdamped) and isometric pre-phases predicted (qrmuscle.numerics.stiffness) to
           need more explicit steps than this run on the implicit fallback (SciPy Radau);
           default 5000
   model:

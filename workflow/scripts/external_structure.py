@@ -1,5 +1,5 @@
 """Rule external_structure: the AE-PDE-SE structure of one external dataset by simulation in
-the loop (qrmuscle.structure; docs/external_data.md)."""
+the loop (qrmuscle.analysis.structure; docs/external_data.md)."""
 
 from pathlib import Path
 

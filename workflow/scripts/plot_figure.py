@@ -1,5 +1,5 @@
 """Rules fig3_qrf, fig4_qrm, fig5_hw_trajectories, fig6_sim_trajectories, fig7_kappa: the
-figure ``params.figure`` of the registry ``qrmuscle.figures.FIGURES``."""
+figure ``params.figure`` of the registry ``qrmuscle.report.figures.FIGURES``."""
 
 import matplotlib.pyplot as plt
 

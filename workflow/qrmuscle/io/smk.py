@@ -15,7 +15,7 @@ SOURCE_PARAM = "source_sha256"  # the params entry common.smk adds to every rule
 
 def snakemake_or_mock(namespace: dict, rule: str, **wildcards):
     """The ``snakemake`` object of a script: Snakemake's, or, when the script is run on its own
-    for debugging, the one ``qrmuscle.mock.mock_snakemake`` builds (see README).
+    for debugging, the one ``qrmuscle.io.mock.mock_snakemake`` builds (see README).
 
     Scripts: ``snakemake = snakemake_or_mock(globals(), "rule_name", muscle="...")``.
     """

@@ -2,7 +2,7 @@
 from the default run's artefacts (identifiability, manifold points, design sensitivity, the
 shipped examples' structure tables) at their printed precision.
 ``tests/test_readme_numbers.py`` renders them from a fresh run and checks that the README
-says exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
+says exactly these; ``python -m qrmuscle.report.readme_numbers results/rat_gastrocnemius`` prints them.
 """
 
 from __future__ import annotations

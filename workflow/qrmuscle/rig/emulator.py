@@ -247,7 +247,7 @@ def _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, rate_Hz=None) -> flo
 
 def stability_problems(rig: "Rig", muscle_name, R_PDE, D_PDE_max_N_s_m, k_SE_N_m) -> list[str]:
     """Why this (sized) rig cannot run this muscle stably (empty when it can), naming the
-    values and what to change; checked at parse time (qrmuscle.config)."""
+    values and what to change; checked at parse time (qrmuscle.checks.config)."""
     rho = _loop_radius_max(rig, R_PDE, D_PDE_max_N_s_m, k_SE_N_m)
     if rho < RADIUS_MAX:
         return []

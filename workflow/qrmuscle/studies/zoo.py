@@ -1,6 +1,6 @@
 """The muscle zoo's summary (docs/muscle_zoo.md), rendered from the artefacts, never typed.
 
-    .venv/bin/python -m qrmuscle.zoo results config/muscles_zoo.yaml docs/muscle_zoo.md
+    .venv/bin/python -m qrmuscle.studies.zoo results config/muscles_zoo.yaml docs/muscle_zoo.md
 
 (from any directory, the package installed by ``pip install -e .``) replaces the block between
 the ``ZOO_START`` and ``ZOO_END`` markers of the page with one row per muscle of the zoo file
@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-ZOO_START = "<!-- zoo-table:start (rendered by python -m qrmuscle.zoo; do not edit) -->"
+ZOO_START = "<!-- zoo-table:start (rendered by python -m qrmuscle.studies.zoo; do not edit) -->"
 ZOO_END = "<!-- zoo-table:end -->"
 FIT_DATASETS = ("sim_qrf", "sim_qrm", "hw_qrf", "hw_qrm")
 
