@@ -1,4 +1,4 @@
-"""Extraction of operating points from recordings (qrmuscle.extract_recordings, the experimenter's view).
+"""Extraction of operating points from recordings (qrmuscle.analysis.extract_recordings, the experimenter's view).
 
 Known answers on synthetic 1 kHz recordings, no emulator involved.  The references are
 independent of scipy's Savitzky-Golay code: the filter is a local least-squares polynomial, so
@@ -22,7 +22,7 @@ import pytest
 import yaml
 from scipy.special import erf
 
-from qrmuscle import extract_common, extract_recordings
+from qrmuscle.analysis import extract_common, extract_recordings
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3  # the rig records at 1 kHz

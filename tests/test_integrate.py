@@ -1,4 +1,4 @@
-"""Batched Dormand-Prince 5(4) integrator (qrmuscle.integrate.solve_batch, Events).
+"""Batched Dormand-Prince 5(4) integrator (qrmuscle.numerics.integrate.solve_batch, Events).
 
 Reference solutions: SciPy's DOP853 at rtol = atol = 1e-12 (five orders below the tolerance
 under test, so its own error is negligible), SciPy's RK45 (same method and controller as ours:
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from qrmuscle import integrate as I
-from qrmuscle import model, protocols, theory
+from qrmuscle.numerics import integrate as I
+from qrmuscle.physics import model, theory
+from qrmuscle.protocols import quick_release as protocols
 
 RTOL = ATOL = 1e-7
 REF = dict(method="DOP853", rtol=1e-12, atol=1e-12)

@@ -1,4 +1,4 @@
-"""Quick-release protocols (qrmuscle.protocols): isometric pre-phase, QR_F, QR_M, spring-mass.
+"""Quick-release protocols (qrmuscle.protocols.quick_release): isometric pre-phase, QR_F, QR_M, spring-mass.
 
 Muscle: the paper's rat gastrocnemius (Sect. 2.2) with R_PDE, D_PDE,max from Eqs. 11-12 and
 k_SE = 2401 N/m; solver of record rtol = atol = 1e-7 (Sect. 2.3).
@@ -9,7 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
-from qrmuscle import model, protocols, theory
+from qrmuscle.physics import model, theory
+from qrmuscle.protocols import quick_release as protocols
 
 F_MAX, A_HILL, B_HILL, K_SE, G = 13.39, 2.68, 0.0416, 2401.0, 9.81
 T_RELEASE = 3.0

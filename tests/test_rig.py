@@ -1,4 +1,4 @@
-"""The emulated hardware rig (qrmuscle.rig): ideal limit, sensor quantisation, seeded runs.
+"""The emulated hardware rig (qrmuscle.rig.emulator): ideal limit, sensor quantisation, seeded runs.
 
 Muscle: the paper's rat gastrocnemius (Sect. 2.2), R_PDE and D_PDE,max from Eqs. 11-12,
 k_SE = 2401 N/m.  The ideal-limit tests compare the emulator, read through the pipeline's own
@@ -15,8 +15,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from qrmuscle import extract_recordings, protocols, rig, theory
-from qrmuscle.artefacts import read_parquet, sha256_file, write_parquet
+from qrmuscle.analysis import extract_recordings
+from qrmuscle.physics import theory
+from qrmuscle.protocols import quick_release as protocols
+from qrmuscle.rig import emulator as rig
+from qrmuscle.io.artefacts import read_parquet, sha256_file, write_parquet
 
 REPO = Path(__file__).resolve().parents[1]
 F_MAX, K_SE = 13.39, 2401.0
@@ -272,6 +275,6 @@ def test_streams_per_muscle_and_dataset(muscle, geometry, default_rig, qrf_rec, 
     tab_o, _ = rig.qrf_sweep(other, geometry, default_rig, [2.0, 8.0], 2, T_REL_SHORT,
                              T_AFTER_SHORT, seed=7)
     assert not np.array_equal(tab_o["force_N"], qrf_rec[0]["force_N"])
-    a = rig._seeded_rng(7, muscle.name, "qrf").standard_normal(8)
-    b = rig._seeded_rng(7, muscle.name, "qrm").standard_normal(8)
+    a = rig.seeded_rng(7, muscle.name, "qrf").standard_normal(8)
+    b = rig.seeded_rng(7, muscle.name, "qrm").standard_normal(8)
     assert not np.array_equal(a, b)

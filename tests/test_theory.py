@@ -1,4 +1,4 @@
-"""Closed-form theory (qrmuscle.theory): Eqs. 7-12 and the spring-mass Appendix (A1-A11).
+"""Closed-form theory (qrmuscle.physics.theory): Eqs. 7-12 and the spring-mass Appendix (A1-A11).
 
 Haeufle et al. (2012), J. Bionic Eng. 9:211-223.  Tension positive, shortening negative.
 """
@@ -6,7 +6,7 @@ Haeufle et al. (2012), J. Bionic Eng. 9:211-223.  Tension positive, shortening n
 import numpy as np
 import pytest
 
-from qrmuscle import model, theory
+from qrmuscle.physics import model, theory
 
 # Paper values, Sect. 2.2 (rat gastrocnemius, "Animal 1" of Ref. [12]).
 F_MAX = 13.39

@@ -1,11 +1,11 @@
-"""The zoo page's table is rendered from artefacts (qrmuscle.zoo), not typed."""
+"""The zoo page's table is rendered from artefacts (qrmuscle.studies.zoo), not typed."""
 
 from __future__ import annotations
 
 import pandas as pd
 import pytest
 
-from qrmuscle import zoo
+from qrmuscle.studies import zoo
 
 
 def _artefacts(root, muscle):
