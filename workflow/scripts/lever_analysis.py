@@ -6,11 +6,11 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from qrmuscle import lever_fit
-from qrmuscle.artefacts import write_parquet, write_png
-from qrmuscle.external import load_dataset
-from qrmuscle.figures_lever import lever_figure, predictions_figure
-from qrmuscle.smk import prov, setup, snakemake_or_mock
+from qrmuscle.analysis import lever as lever_fit
+from qrmuscle.data.external import load_dataset
+from qrmuscle.io.artefacts import write_parquet, write_png
+from qrmuscle.io.smk import prov, setup, snakemake_or_mock
+from qrmuscle.report.figures_lever import lever_figure, predictions_figure
 
 snakemake = snakemake_or_mock(globals(), "lever_analysis", dataset="reuvers2025_GMs1")
 

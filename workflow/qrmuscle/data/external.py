@@ -55,7 +55,7 @@ class ExternalDataError(ValueError):
         self.dataset, self.file, self.column, self.row = dataset, file, column, row
 
 
-def _fail(dataset, file, what, column=None, row=None, line=None, key=None):
+def fail(dataset, file, what, column=None, row=None, line=None, key=None):
     where = [f"dataset '{dataset}'", f"file '{file}'"]
     if key is not None:
         where.append(f"key {key}")
@@ -127,12 +127,12 @@ def _positive(name, meta, key, required=True, below=None, below_name=None, label
         return None
     x, label = meta[key], label or key
     if not _is_number(x):
-        _fail(name, "dataset.yaml", f"{key} = {x!r} is not a finite number{context}",
+        fail(name, "dataset.yaml", f"{key} = {x!r} is not a finite number{context}",
               key=f"'{label}'")
     if x <= 0:
-        _fail(name, "dataset.yaml", f"{key} = {x} must be > 0{context}", key=f"'{label}'")
+        fail(name, "dataset.yaml", f"{key} = {x} must be > 0{context}", key=f"'{label}'")
     if below is not None and x >= below:
-        _fail(name, "dataset.yaml", f"{key} = {x} must be below {below_name}{context}",
+        fail(name, "dataset.yaml", f"{key} = {x} must be below {below_name}{context}",
               key=f"'{label}'")
     return float(x)
 
@@ -141,18 +141,18 @@ def _check_keys(name, meta) -> None:
     """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
     Y = "dataset.yaml"
     if not isinstance(meta, dict):
-        _fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
+        fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
     unknown = sorted(set(meta) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
     if unknown:
         valid = ", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)
-        _fail(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} (valid: {valid})",
+        fail(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} (valid: {valid})",
               key=f"'{unknown[0]}'")
     for k in REQUIRED_KEYS:
         if k not in meta:
-            _fail(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
+            fail(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
     for k in ("description", "source"):
         if not isinstance(meta[k], str) or not meta[k].strip():
-            _fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
+            fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
 
 
 def _check_columns(name, kind, cols) -> None:
@@ -160,21 +160,21 @@ def _check_columns(name, kind, cols) -> None:
     Y = "dataset.yaml"
     required, optional = COLUMNS[kind]
     if not isinstance(cols, dict):
-        _fail(name, Y, "columns must map contract names to the files' column names",
+        fail(name, Y, "columns must map contract names to the files' column names",
               key="'columns'")
     for k in cols:
         if k not in required + optional:
-            _fail(name, Y, f"unknown contract column {k!r} for kind {kind} (valid: "
+            fail(name, Y, f"unknown contract column {k!r} for kind {kind} (valid: "
                   f"{', '.join(required + optional)})", key=f"'columns.{k}'")
     for k in required:
         if k not in cols:
-            _fail(name, Y, f"required contract column '{k}' of kind {kind} is not mapped",
+            fail(name, Y, f"required contract column '{k}' of kind {kind} is not mapped",
                   key=f"'columns.{k}'")
     for k, v in cols.items():
         if not isinstance(v, str) or not v.strip():
-            _fail(name, Y, f"must name a column of the files, got {v!r}", key=f"'columns.{k}'")
+            fail(name, Y, f"must name a column of the files, got {v!r}", key=f"'columns.{k}'")
     if len(set(cols.values())) != len(cols):
-        _fail(name, Y, f"two contract names map to the same file column: {cols}",
+        fail(name, Y, f"two contract names map to the same file column: {cols}",
               key="'columns'")
 
 
@@ -185,21 +185,21 @@ def _check_runs(name, runs, F_max) -> list:
     Y = "dataset.yaml"
     if not isinstance(runs, list) or len(runs) < MIN_RUNS:
         n = len(runs) if isinstance(runs, list) else runs
-        _fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
+        fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
               key="'runs'")
     out_runs, seen = [], set()
     for i, r in enumerate(runs):
         key = f"'runs[{i}]'"
         if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
-            _fail(name, Y, f"each run needs a file: {{file: ..., mass_kg: ...}}, got {r!r}",
+            fail(name, Y, f"each run needs a file: {{file: ..., mass_kg: ...}}, got {r!r}",
                   key=key)
         extra = sorted(set(r) - {"file", *LOADS})
         if extra:
-            _fail(name, Y, f"unknown run key(s) {extra} (valid: file, mass_kg, F_ext_N)",
+            fail(name, Y, f"unknown run key(s) {extra} (valid: file, mass_kg, F_ext_N)",
                   key=key)
         loads = [k for k in LOADS if k in r]
         if len(loads) != 1:
-            _fail(name, Y, f"run of file '{r['file']}' must carry exactly one of mass_kg (QR_M) "
+            fail(name, Y, f"run of file '{r['file']}' must carry exactly one of mass_kg (QR_M) "
                   f"or F_ext_N (QR_F), got {loads or 'neither'}", key=key)
         ln = loads[0]
         below = F_max / G_M_S2 if ln == "mass_kg" else F_max
@@ -208,10 +208,10 @@ def _check_runs(name, runs, F_max) -> list:
         x = _positive(name, r, ln, below=below, below_name=bound, label=f"runs[{i}].{ln}",
                       context=f" (run of file '{r['file']}')")
         if out_runs and ln != out_runs[0][1]:
-            _fail(name, Y, f"run of file '{r['file']}' carries {ln} but runs[0] carries "
+            fail(name, Y, f"run of file '{r['file']}' carries {ln} but runs[0] carries "
                   f"{out_runs[0][1]}: one protocol (QR_M or QR_F) per dataset", key=key)
         if r["file"] in seen:
-            _fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
+            fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
         seen.add(r["file"])
         out_runs.append((r["file"], ln, x))
     return out_runs
@@ -224,35 +224,35 @@ def _check_meta(name, meta) -> dict:
     _check_keys(name, meta)
     kind = meta["kind"]
     if kind not in KINDS:
-        _fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
+        fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
     sign = meta.get("velocity_sign")
     if sign is None and kind == "fv_trajectories":
-        _fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
+        fail(name, Y, f"velocity_sign is required for kind fv_trajectories (one of: "
               f"{', '.join(VELOCITY_SIGNS)})", key="'velocity_sign'")
     sign = sign or "shortening_negative"
     if sign not in VELOCITY_SIGNS:
-        _fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
+        fail(name, Y, f"unknown velocity_sign {sign!r} (one of: {', '.join(VELOCITY_SIGNS)})",
               key="'velocity_sign'")
     F_max = _positive(name, meta, "F_max_N")
     free_F = meta.get("structure_free_F_max", False)
     if not isinstance(free_F, bool):
-        _fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
+        fail(name, Y, f"structure_free_F_max must be true or false, got {free_F!r}",
               key="'structure_free_F_max'")
     structure = meta.get("structure", True)
     if not isinstance(structure, bool):
-        _fail(name, Y, f"structure must be true or false (false: no structure fit), got "
+        fail(name, Y, f"structure must be true or false (false: no structure fit), got "
               f"{structure!r}", key="'structure'")
     k_SE = _positive(name, meta, "k_SE_N_m", required=False)
     t_eval = _positive(name, meta, "t_eval_s", required=False)
     delim = meta.get("delimiter", ",")
     if not isinstance(delim, str) or len(delim) != 1 or delim in "\"\r\n":
-        _fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
+        fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
               key="'delimiter'")
     cols = meta["columns"]
     _check_columns(name, kind, cols)
     out_runs = _check_runs(name, meta["runs"], F_max)
     if kind == "fv_trajectories" and out_runs[0][1] == "F_ext_N" and "time_s" not in cols:
-        _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
+        fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
             "t_eval_s": t_eval, "structure_free_F_max": free_F, "structure": structure,
@@ -265,18 +265,18 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
     """One run file as numbers in contract column names; every value checked."""
     path = folder / file
     if not folder.resolve() in path.resolve().parents:
-        _fail(name, file, f"run files must lie inside the dataset folder {folder}")
+        fail(name, file, f"run files must lie inside the dataset folder {folder}")
     if not path.is_file():
-        _fail(name, file, f"run file does not exist (looked for {path})")
+        fail(name, file, f"run file does not exist (looked for {path})")
     delim = meta["delimiter"]
     try:
         with open(path, newline="") as f:
             rows = list(csv.reader(f, delimiter=delim))
     except (OSError, UnicodeDecodeError, csv.Error) as e:
-        _fail(name, file, f"cannot read the file: {e}")
+        fail(name, file, f"cannot read the file: {e}")
     rows = [r for r in rows if any(c.strip() for c in r)]  # blank lines carry nothing
     if not rows:
-        _fail(name, file, "the file is empty (a header row with the column names is needed)")
+        fail(name, file, "the file is empty (a header row with the column names is needed)")
     header = [c.strip() for c in rows[0]]
     body = rows[1:]
     out = {}
@@ -284,10 +284,10 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
         label = f"'{col}' ({contract})"
         if col not in header:
             hint = f" with delimiter {delim!r}" if len(header) == 1 else ""
-            _fail(name, file, f"missing: the header{hint} has {header}", column=label)
+            fail(name, file, f"missing: the header{hint} has {header}", column=label)
         j = header.index(col)
         if len(body) < MIN_ROWS:
-            _fail(name, file, f"{len(body)} data rows; at least {MIN_ROWS} are needed",
+            fail(name, file, f"{len(body)} data rows; at least {MIN_ROWS} are needed",
                   column=label)
         vals = np.empty(len(body))
         for r, fields in enumerate(body):
@@ -298,7 +298,7 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
                 vals[r] = np.nan
             if not np.isfinite(vals[r]):
                 what = "is empty" if raw == "" else f"value {raw!r} is not a finite number"
-                _fail(name, file, what, column=label, row=r + 1, line=_line_of(path, r + 1, delim))
+                fail(name, file, what, column=label, row=r + 1, line=_line_of(path, r + 1, delim))
         out[contract] = vals
     if "time_s" in out:
         t = out["time_s"]
@@ -306,7 +306,7 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
         label = f"'{meta['columns']['time_s']}' (time_s)"
         if bad.size:
             r = int(bad[0]) + 2  # the second sample of the offending pair, 1-based
-            _fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
+            fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
                   f"{t[r - 2]!r} s", column=label, row=r, line=_line_of(path, r, delim))
         if meta["kind"] == "recordings":
             dt = np.diff(t)
@@ -314,12 +314,12 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
             off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
             if off.size:
                 r = int(off[0]) + 2
-                _fail(name, file, f"recordings must be sampled uniformly (the velocity filter "
+                fail(name, file, f"recordings must be sampled uniformly (the velocity filter "
                       f"assumes it): interval {dt[off[0]]:.6g} s differs from the median "
                       f"{med:.6g} s by more than {SAMPLING_TOLERANCE:.0%}", column=label, row=r,
                       line=_line_of(path, r, delim))
             if not np.any(t > 0):
-                _fail(name, file, "no sample after the release (time_s counts from release, "
+                fail(name, file, "no sample after the release (time_s counts from release, "
                       "t = 0)", column=label)
     if meta["velocity_sign"] == "shortening_positive":  # to the pipeline's: shortening negative
         for k in ("velocity_m_s", "y1_m", "y2_m"):
@@ -349,11 +349,11 @@ def load_dataset(folder) -> Dataset:
             f"dataset '{name}' (folder {folder}): the name must match [A-Za-z0-9_]+", name)
     path = folder / "dataset.yaml"
     if not path.is_file():
-        _fail(name, "dataset.yaml", f"not found in {folder}")
+        fail(name, "dataset.yaml", f"not found in {folder}")
     try:
         meta = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
-        _fail(name, "dataset.yaml", f"is not valid YAML: {e}")
+        fail(name, "dataset.yaml", f"is not valid YAML: {e}")
     if isinstance(meta, dict) and meta.get("kind") == "lever":  # SPEC section 7
         from .lever import load_lever
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .lever_model import CHOICES, Options
+from ..protocols.lever import CHOICES, FIXABLE, Options
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
@@ -97,9 +97,9 @@ class LeverDataset:
 
 
 def _err(name, file, what, key=None, column=None, row=None):
-    from .external import _fail
+    from .external import fail
 
-    _fail(name, file, what, column=column, row=row, key=key)
+    fail(name, file, what, column=column, row=row, key=key)
 
 
 def stim_trains(t_s, on_mask):
@@ -315,8 +315,6 @@ def _check_meta(name, meta):
                  key=f"'compare_models[{i}]'")
         variants.append(Options(**{**model, **v}))
     fixed = meta.get("fixed", {}) or {}
-    from .lever_fit import FIXABLE
-
     for k, v in fixed.items():
         if k not in FIXABLE:
             _err(name, Y, f"unknown fixed parameter {k!r} (valid: {', '.join(FIXABLE)})",

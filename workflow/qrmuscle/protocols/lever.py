@@ -55,6 +55,11 @@ SLOPFAC = 2.0
 VFACTMIN = 0.1
 FL_TAIL_FORCE = 0.1  # the parabola turns exponential below this fraction of F_max
 
+# the model's named parameters (fitted unless fixed; lengths in m, stiffnesses in N/m or N/m^2)
+FIT_NAMES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m", "l_SE0_m", "l_CE_opt_m",
+             "k_PE_N_m2", "l_PE0_m", "tau_act_s", "tau_deact_s")
+FIXABLE = FIT_NAMES + ("w",)  # w: the force-length width (0.5 unless fixed otherwise)
+
 # per-lane parameter vector of the kernel (SI)
 P_NAMES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE", "l_SE0_m", "l_CE_opt_m", "w",
            "k_PE_N_m2", "l_PE0_m", "tau_act_s", "tau_deact_s")

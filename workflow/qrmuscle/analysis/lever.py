@@ -31,13 +31,11 @@ import math
 import numpy as np
 import pandas as pd
 
-from . import lever_model as lm
-from .lever import PRE_ONSET_S
+from ..data.lever import PRE_ONSET_S
+from ..protocols import lever as lm
 
-FIT_NAMES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m", "l_SE0_m", "l_CE_opt_m",
-             "k_PE_N_m2", "l_PE0_m", "tau_act_s", "tau_deact_s")
+FIT_NAMES = lm.FIT_NAMES
 HEADLINE = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m")
-FIXABLE = FIT_NAMES + ("w",)
 W_DEFAULT = 0.5  # the peer's force-length width (fixed there too)
 Z95 = 1.959963984540054
 REL_STEP = 1e-5  # forward-difference step in ln(theta)
