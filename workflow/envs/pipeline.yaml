@@ -27,6 +27,8 @@ dependencies:
       - docutils==0.22.4
       - dpath==2.2.0
       - fastjsonschema==2.22.3
+      - flexcache==0.3
+      - flexparser==0.4
       - fonttools==4.69.1
       - gitdb==4.0.12
       - GitPython==3.2.1
@@ -53,6 +55,7 @@ dependencies:
       - pandas==3.1.2
       - pathspec==1.1.1
       - pillow==13.0.0
+      - Pint==0.25.3
       - platformdirs==4.14.10
       - pluggy==1.7.0
       - psutil==7.2.2
