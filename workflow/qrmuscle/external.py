@@ -18,7 +18,6 @@ and a second row with F_AE,max free, as for the hardware).
 
 from __future__ import annotations
 
-import csv
 import math
 import re
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from . import labfiles
 from .theory import G_M_S2
 
 EXTERNAL_DIR = "data/external"  # relative to the working directory, like every pipeline path
@@ -39,7 +39,7 @@ COLUMNS = {  # contract column names per kind: (required, optional)
 }
 REQUIRED_KEYS = ("description", "source", "kind", "F_max_N", "columns", "runs")
 OPTIONAL_KEYS = ("velocity_sign", "delimiter", "k_SE_N_m", "t_eval_s", "structure_free_F_max",
-                 "structure")
+                 "structure", "units", "ddf_offset_sign", "time_zero_s")  # last 3: labfiles.py
 LOADS = ("mass_kg", "F_ext_N")  # QR_M runs carry mass_kg, QR_F runs F_ext_N
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 MIN_RUNS = 3  # the F_AE,max-free fit has three parameters
@@ -89,6 +89,9 @@ class Dataset:
     delimiter: str
     columns: dict
     runs: tuple
+    units: dict | None = None  # {contract: unit} of delimited files (labfiles.py); None: SI
+    ddf_offset_sign: int | None = None  # .ddf runs: value = (V + sign * offset) * scale
+    time_zero_s: float = 0.0  # the files' time of the release, subtracted from time_s
     k_SE_N_m: float | None = None
     t_eval_s: float | None = None
     structure_free_F_max: bool = False  # structure fit: F_AE,max free (structure.py)
@@ -251,13 +254,25 @@ def _check_meta(name, meta) -> dict:
     cols = meta["columns"]
     _check_columns(name, kind, cols)
     out_runs = _check_runs(name, meta["runs"], F_max)
+    try:
+        units = labfiles.check_units(meta.get("units"), cols) or None
+        offset_sign = labfiles.check_offset_sign(meta.get("ddf_offset_sign"))
+    except labfiles.LabFileError as e:
+        _fail(name, Y, e.what, key=f"'{e.key}'")
+    t_zero = meta.get("time_zero_s", 0.0)
+    if not _is_number(t_zero):
+        _fail(name, Y, f"time_zero_s = {t_zero!r} is not a finite number (s)", key="'time_zero_s'")
+    ddf = [f for f, _, _ in out_runs if labfiles.is_ddf(f)]
+    if ddf and kind != "recordings":
+        _fail(name, Y, f"run file '{ddf[0]}': .ddf runs are recordings (kind recordings), not "
+              f"{kind}", key="'kind'")
     if kind == "fv_trajectories" and out_runs[0][1] == "F_ext_N" and "time_s" not in cols:
         _fail(name, Y, "QR_F trajectories (runs with F_ext_N) need a time_s column: the "
               "velocity is read t_eval_s after release", key="'columns.time_s'")
     return {"kind": kind, "velocity_sign": sign, "F_max_N": F_max, "k_SE_N_m": k_SE,
             "t_eval_s": t_eval, "structure_free_F_max": free_F, "structure": structure,
-            "delimiter": delim,
-            "columns": dict(cols), "runs": out_runs,
+            "delimiter": delim, "units": units, "ddf_offset_sign": offset_sign,
+            "time_zero_s": float(t_zero), "columns": dict(cols), "runs": out_runs,
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 
 
@@ -270,36 +285,16 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
         _fail(name, file, f"run file does not exist (looked for {path})")
     delim = meta["delimiter"]
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f, delimiter=delim))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        _fail(name, file, f"cannot read the file: {e}")
-    rows = [r for r in rows if any(c.strip() for c in r)]  # blank lines carry nothing
-    if not rows:
-        _fail(name, file, "the file is empty (a header row with the column names is needed)")
-    header = [c.strip() for c in rows[0]]
-    body = rows[1:]
-    out = {}
-    for contract, col in meta["columns"].items():
-        label = f"'{col}' ({contract})"
-        if col not in header:
-            hint = f" with delimiter {delim!r}" if len(header) == 1 else ""
-            _fail(name, file, f"missing: the header{hint} has {header}", column=label)
-        j = header.index(col)
-        if len(body) < MIN_ROWS:
-            _fail(name, file, f"{len(body)} data rows; at least {MIN_ROWS} are needed",
-                  column=label)
-        vals = np.empty(len(body))
-        for r, fields in enumerate(body):
-            raw = fields[j].strip() if j < len(fields) else ""
-            try:
-                vals[r] = float(raw)
-            except ValueError:
-                vals[r] = np.nan
-            if not np.isfinite(vals[r]):
-                what = "is empty" if raw == "" else f"value {raw!r} is not a finite number"
-                _fail(name, file, what, column=label, row=r + 1, line=_line_of(path, r + 1, delim))
-        out[contract] = vals
+        rf = labfiles.read_run(path, meta["columns"], meta["units"], meta["ddf_offset_sign"],
+                               delim, meta["time_zero_s"], file=file)
+    except labfiles.LabFileError as e:
+        _fail(name, file, e.what, column=e.column_label, row=e.row, line=e.line,
+              key=f"'{e.key}'" if e.key else None)
+    out = {k: rf.data[k].to_numpy() for k in meta["columns"]}
+    if len(rf.data) < MIN_ROWS:
+        k, col = next(iter(meta["columns"].items()))
+        _fail(name, file, f"{len(rf.data)} data rows; at least {MIN_ROWS} are needed",
+              column=f"'{col}' ({k})")
     if "time_s" in out:
         t = out["time_s"]
         bad = np.nonzero(np.diff(t) <= 0)[0]
@@ -307,7 +302,7 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
         if bad.size:
             r = int(bad[0]) + 2  # the second sample of the offending pair, 1-based
             _fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
-                  f"{t[r - 2]!r} s", column=label, row=r, line=_line_of(path, r, delim))
+                  f"{t[r - 2]!r} s", column=label, row=r, line=rf.line_of(r))
         if meta["kind"] == "recordings":
             dt = np.diff(t)
             med = float(np.median(dt))
@@ -317,7 +312,7 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
                 _fail(name, file, f"recordings must be sampled uniformly (the velocity filter "
                       f"assumes it): interval {dt[off[0]]:.6g} s differs from the median "
                       f"{med:.6g} s by more than {SAMPLING_TOLERANCE:.0%}", column=label, row=r,
-                      line=_line_of(path, r, delim))
+                      line=rf.line_of(r))
             if not np.any(t > 0):
                 _fail(name, file, "no sample after the release (time_s counts from release, "
                       "t = 0)", column=label)
@@ -326,18 +321,6 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
             if k in out:
                 out[k] = -out[k]
     return pd.DataFrame(out)
-
-
-def _line_of(path, row, delim):
-    """File line of data row ``row`` (1-based), counting the header and skipping blank lines."""
-    with open(path, newline="") as f:
-        n_data = -1
-        for lineno, fields in enumerate(csv.reader(f, delimiter=delim), start=1):
-            if any(c.strip() for c in fields):
-                n_data += 1
-                if n_data == row:
-                    return lineno
-    return None
 
 
 def load_dataset(folder) -> Dataset:

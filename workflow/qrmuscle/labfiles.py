@@ -294,6 +294,7 @@ class DdfFile:
     protocol_header: tuple | None = None
     comments: str = ""
     header: tuple = field(default_factory=tuple)
+    lines: tuple = ()  # the file line (1-based) of each data row
 
 
 def _ddf_lines(path, file):
@@ -451,7 +452,8 @@ def read_ddf(path, offset_sign=None, channels=None, file=None) -> DdfFile:
     return DdfFile(path=str(path), sample_rate_Hz=rate, sample=sample.astype(np.int64),
                    time_s=sample / rate, channels=phys, units=units, scale=scale,
                    offset_V=offset, volts=cols, stim=stim, protocol_array=tuple(proto_rows),
-                   protocol_header=proto_header, comments=comments, header=header)
+                   protocol_header=proto_header, comments=comments, header=header,
+                   lines=tuple(table_lines[1:]))
 
 
 def write_ddf(path, table, channels, scale, offset, units, sample_rate_Hz, protocol_array=(),
@@ -490,7 +492,7 @@ def write_ddf(path, table, channels, scale, offset, units, sample_rate_Hz, proto
     Path(path).write_bytes((newline.join(out) + newline).encode("latin-1"))
 
 
-# --- the entry point -------------------------------------------------------------------------------
+# --- the entry point ----------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -502,6 +504,11 @@ class RunFile:
     data: pd.DataFrame
     units: dict
     ddf: DdfFile | None = None
+    lines: tuple = ()  # the file line (1-based) of each data row
+
+    def line_of(self, row):
+        """File line of data row ``row`` (1-based); None beyond the table."""
+        return self.lines[row - 1] if 1 <= row <= len(self.lines) else None
 
     @property
     def protocol_array(self) -> tuple:
@@ -559,7 +566,7 @@ def read_run(path, columns, units=None, ddf_offset_sign=None, delimiter=",", tim
         used[contract] = u
     if "time_s" in out and time_zero_s:
         out["time_s"] = out["time_s"] - float(time_zero_s)
-    return RunFile(pd.DataFrame(out), used)
+    return RunFile(pd.DataFrame(out), used, lines=tuple(lines[1:]))
 
 
 def _read_ddf_run(path, columns, units, offset_sign, time_zero_s, file):
@@ -593,4 +600,4 @@ def _read_ddf_run(path, columns, units, offset_sign, time_zero_s, file):
             raise LabFileError(f"the Calibration Data Units row: {e.what}", file, ch,
                                contract) from e
         used[contract] = file_unit
-    return RunFile(pd.DataFrame(out), used, d)
+    return RunFile(pd.DataFrame(out), used, d, lines=d.lines)
