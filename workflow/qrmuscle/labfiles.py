@@ -164,7 +164,12 @@ def to_si(values, unit: str, contract: str, key: str | None = None) -> np.ndarra
     """``values`` (in ``unit``) in ``contract``'s SI unit.  Errors as :func:`si_factor`."""
     f = si_factor(unit, contract, key)
     v = np.asarray(values, dtype=float)
-    return v if f == 1.0 else v * f
+    if f == 1.0:
+        return v
+    inv = round(1.0 / f)
+    if inv > 1 and abs(1.0 / f - inv) <= 1e-9 * inv:  # mm, mN, ms: divide by 1000, one
+        return v / inv  # correctly rounded operation ("150.005" mm -> the double of 0.150005)
+    return v * f
 
 
 def same_unit(a: str, b: str) -> bool:
