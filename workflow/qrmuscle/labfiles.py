@@ -55,7 +55,6 @@ from __future__ import annotations
 import csv
 import functools
 import gzip
-import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -321,10 +320,11 @@ def _find(lines, start, section, file):
 
 def read_ddf(path, offset_sign=None, channels=None, file=None) -> DdfFile:
     """Read a DMC 5.x .ddf file (layout: module docstring).  ``offset_sign`` (1, -1 or None)
-    is the dataset's ``ddf_offset_sign``; a channel among ``channels`` (default: all) with a
-    non-zero offset and no sign is refused naming the file and the channel.  ``file`` names the
-    file in errors (default: ``path``).  Channels not among ``channels`` are still converted
-    where their offset is zero (else left out of ``channels``)."""
+    is the dataset's ``ddf_offset_sign``.  ``channels``: the channels to read (a list, or
+    {channel: contract name} to name the contract in errors; default: every calibrated channel
+    of the table); each must be in the file, and one with a non-zero offset and no sign is
+    refused naming the file and the channel.  ``file`` names the file in errors (default:
+    ``path``)."""
     file = str(path) if file is None else file
     offset_sign = check_offset_sign(offset_sign)
     lines = _ddf_lines(path, file)
