@@ -280,7 +280,7 @@ ERRORS = {
     "unknown kind": (
         lambda f: _edit_meta(f, lambda m: m.update(kind="points")),
         "dataset.yaml", "'kind'", None,
-        "unknown kind 'points' (one of: fv_trajectories, recordings)"),
+        "unknown kind 'points' (one of: fv_trajectories, recordings, lever)"),
     "unknown velocity_sign": (
         lambda f: _edit_meta(f, lambda m: m.update(velocity_sign="positive")),
         "dataset.yaml", "'velocity_sign'", None, "unknown velocity_sign 'positive'"),
@@ -359,8 +359,14 @@ def test_load_all_reports_every_bad_dataset_and_ignores_folders_without_yaml(tmp
 
 def test_shipped_examples_are_small_valid_and_cover_both_kinds():
     root = REPO / "data" / "external"
-    total = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
-    assert total < 1_000_000
+    published = {p.parent for p in root.glob("*/LICENSE")}  # copies of published data
+    total = sum(p.stat().st_size for p in root.rglob("*")
+                if p.is_file() and p.parent not in published)
+    assert total < 1_000_000  # the synthetic examples stay small
+    for folder in published:  # each copy carries its licence and gzip-compressed trials
+        assert "MIT" in (folder / "LICENSE").read_text()
+        assert all(p.suffix == ".gz" for p in folder.iterdir()
+                   if p.name not in ("LICENSE", "README.md", "dataset.yaml"))
     ds = load_all(root)
     assert {"example_rig_qrm", "example_model_fv"} <= set(ds)
     assert ds["example_rig_qrm"].kind == "recordings" and ds["example_rig_qrm"].has_kappa

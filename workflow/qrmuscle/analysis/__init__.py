@@ -13,10 +13,11 @@ Modules and their public names:
 * fit: fit_table, fit_hyperbola, fit_quality, hyperbola_start, force_velocity
 * datasets: analyse (an external dataset's points, fits and curves)
 * structure: analyse, check_dataset, observations, make_problem, fit, StructureError
+* lever: analyse, classic, fit_structure, step_kappa, predict (lever datasets)
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
 __all__ = [
     "extract_common", "extract_sim", "extract_recordings", "extract_trajectories", "fit",
-    "datasets", "structure"
+    "datasets", "structure", "lever"
 ]

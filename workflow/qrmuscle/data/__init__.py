@@ -6,7 +6,11 @@ Modules and their public names:
 * records: qrf_trajectory_table, qrm_trajectory_table, qrm_event_table
 * external: load_dataset, load_all, discover, run_table, Dataset, Run, ExternalDataError,
             targets
+* errors: ExternalDataError, fail (the one error of a user's dataset)
+* labfiles: read_run, read_ddf, write_ddf, to_si, LabFileError (Aurora DMC .ddf files, units
+            other than SI, .csv.gz)
+* lever: load_lever, LeverDataset, LeverRun, stim_trains, error_window (SPEC section 7)
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
-__all__ = ["records", "external"]
+__all__ = ["records", "external", "errors", "labfiles", "lever"]

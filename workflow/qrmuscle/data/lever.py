@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..protocols.lever import CHOICES, FIXABLE, Options
+from .errors import fail
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
@@ -97,8 +98,6 @@ class LeverDataset:
 
 
 def _err(name, file, what, key=None, column=None, row=None):
-    from .external import fail
-
     fail(name, file, what, column=column, row=row, key=key)
 
 

@@ -10,10 +10,11 @@ Modules and their public names:
 * report_format: markdown, seed_table_markdown, html_table, sensitivity_markdown,
                  ablation_markdown
 * readme_numbers: beyond_numbers, structure_numbers, calibration_blocks
+* figures_lever: lever_figure, predictions_figure
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
 __all__ = [
     "figures", "figures_beyond", "figures_structure", "reproduction", "report_format",
-    "readme_numbers"
+    "readme_numbers", "figures_lever"
 ]
