@@ -169,3 +169,98 @@ def test_bad_config_is_refused_before_any_job(tmp_path, edit, expected):
     assert r.returncode != 0
     assert expected in r.stdout + r.stderr
     assert not (wd / "results").exists()
+
+
+# --- the HTML report's text (issue 22) -------------------------------------------------------
+
+# references that are not quantities: equation, figure, section numbers, the citation, the
+# method's name, the κ_v = 0 / 1 limits the captions name, the intervals' level (structure.Z95)
+_NOT_QUANTITIES = [r"\bEqs?\. [A\d]+(?:[–-]\d+)?", r"\bFigs?\. \d+(?:[–-]\d+)?", r"\bSect\. [\d.]+",
+                   r"§\d+", r"\(2012\)", r"9:211–223", r"5\(4\)", r"sha256", r"κ_v = [01]\b",
+                   r"\b95 %", r"\bfig\d+\w*"]
+
+
+def _report_texts(html: str) -> dict[str, str]:
+    """{"front page" or result path: its text} of a Snakemake report, tags stripped."""
+    import html as html_mod
+    import json
+    import re
+
+    def text(fragment):
+        plain = html_mod.unescape(re.sub(r"<[^>]+>", " ", fragment))
+        return " ".join(plain.split())
+
+    desc = json.loads(re.search(r'var workflow_desc = (".*?");\n', html, re.S).group(1))
+    results = json.loads(re.search(r"var results = (\{.*?\});\n", html, re.S).group(1))
+    out = {"front page": text(desc)}
+    out.update({path: text(r["caption"]) for path, r in results.items() if r.get("caption")})
+    return out
+
+
+def _numbers(text: str) -> list[str]:
+    import re
+
+    for pattern in _NOT_QUANTITIES:
+        text = re.sub(pattern, " ", text)
+    return re.findall(r"(?<![\w.])\d+(?:\.\d+)?(?:e[-+]?\d+)?", text)
+
+
+def test_report_text_numbers_are_the_config_and_artefacts(finished):
+    """The report's front page and captions print only numbers of the resolved config that
+    the artefacts confirm (the front page once said "0 simulated masses" from a removed key)."""
+    from qrmuscle import structure
+
+    wd, _ = finished
+    out = wd / "report.html"
+    snakemake(wd, "--report", str(out))
+    texts = _report_texts(out.read_text())
+    cfg = tiny_config()
+    res = wd / "results" / M
+    qrf_sim = read_parquet(res / "sim" / "qrf_points.parquet")
+    qrm_sim = read_parquet(res / "sim" / "qrm_points.parquet")
+    hw_qrf = read_parquet(res / "hw" / "qrf_points.parquet")
+    hw_qrm = read_parquet(res / "hw" / "qrm_points.parquet")
+    n_forces = qrf_sim["force_N"].nunique()
+    assert n_forces == hw_qrf["F_ext_N"].nunique() == cfg["qrf"]["steps"]
+    qrf_repeats = int(hw_qrf.groupby(["seed", "F_ext_N"]).size().max())
+    qrm_repeats = int(hw_qrm.groupby(["seed", "mass_kg"]).size().max())
+    n_seeds = hw_qrf["seed"].nunique()
+    assert (qrf_repeats, qrm_repeats, n_seeds) == (
+        cfg["qrf"]["repeats"], cfg["hw"]["qrm_repeats"], len(cfg["hw"]["seeds"]))
+    rate = "%g" % cfg["hw"]["rig"]["control_rate_Hz"]["value"]
+    rtol, atol = "%g" % cfg["solver"]["rtol"], "%g" % cfg["solver"]["atol"]
+
+    front = texts.pop("front page")
+    assert (f"rtol = {rtol}, atol = {atol}) and on an emulated {rate} Hz hardware-in-the-loop rig"
+            in front)
+    assert (f"1 muscle(s); QR_F with {n_forces} forces per muscle, simulated and on the rig "
+            f"({qrf_repeats} repeats per force); emulated rig on {n_seeds} report seeds") in front
+    assert (f"{M}: {qrm_sim['mass_kg'].nunique()} simulated masses, "
+            f"{hw_qrm['mass_kg'].nunique()} on the rig ({qrm_repeats} repeats per mass)") in front
+    assert sorted(_numbers(front), key=float) == sorted(
+        ["1", str(n_forces), str(qrf_repeats), str(n_seeds), str(qrm_sim["mass_kg"].nunique()),
+         str(hw_qrm["mass_kg"].nunique()), str(qrm_repeats), rtol, atol, rate], key=float)
+
+    # every caption's numbers, each from the config (and the artefacts where they are counted)
+    kappa = ", ".join(str(k) for k in cfg["qrm"]["kappa_targets"])
+    expected = {
+        "fig3_qrf": ["%g" % cfg["qrf"]["t_eval_s"], "%g" % cfg["qrf"]["load_bandwidth_Hz"],
+                     str(qrf_repeats), str(n_seeds)],
+        "fig5_hw_trajectories": [rate],
+        "fig7_kappa": [str(k) for k in cfg["qrm"]["kappa_targets"]],
+    }
+    assert sorted(read_parquet(res / "sim" / "kappa_points.parquet")["kappa_target"].unique()) \
+        == cfg["qrm"]["kappa_targets"]
+    from scipy.stats import norm
+
+    assert structure.Z95 == pytest.approx(norm.ppf(0.975), rel=1e-12)  # the captions' "95 %"
+    seen = set()
+    for path, caption in texts.items():
+        name = next((k for k in expected if k in path), None)
+        seen.add(name)
+        assert sorted(_numbers(caption), key=float) == sorted(expected.get(name, []), key=float), \
+            (path, caption)
+    assert set(expected) <= seen
+    assert f"reaches {kappa} during" in next(t for p, t in texts.items() if "fig7_kappa" in p)
+    fig3 = next(t for p, t in texts.items() if "fig3_qrf" in p)
+    assert (f"({qrf_repeats} repeats per force on each of {n_seeds} report seeds)" in fig3)
