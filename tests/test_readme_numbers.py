@@ -126,15 +126,17 @@ def beyond_run(readme_run):
 
 
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
-    """Every number of the README's beyond section, rendered from a fresh run's artefacts at
-    its printed precision, stands in the README (a stale or typed number fails)."""
+    """Every number of docs/beyond.md's results section (the README's beyond section until
+    issue 22), rendered from a fresh run's artefacts at
+    its printed precision, stands there (a stale or typed number fails)."""
     from qrmuscle.readme_numbers import beyond_numbers
 
-    text = (REPO / "README.md").read_text()
-    section = text[text.index("## Beyond the paper"):text.index("## Performance")]
+    text = (REPO / "docs" / "beyond.md").read_text()
+    start = text.index("## Results of the default run")
+    section = text[start:text.index("\n## ", start + 1)]
     flat = " ".join(section.split())
     for name, value in beyond_numbers(beyond_run).items():
-        assert " ".join(value.split()) in flat, f"{name}: README lacks {value!r}"
+        assert " ".join(value.split()) in flat, f"{name}: docs/beyond.md lacks {value!r}"
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +148,8 @@ def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
     from qrmuscle.readme_numbers import structure_numbers
 
     nums = structure_numbers(structure_run)
-    readme = " ".join((REPO / "README.md").read_text().split())
+    usage = " ".join((REPO / "docs" / "usage.md").read_text().split())
     for key in ("known_summary", "rig_verdict"):
-        assert " ".join(nums[key].split()) in readme, f"README lacks {nums[key]!r}"
+        assert " ".join(nums[key].split()) in usage, f"docs/usage.md lacks {nums[key]!r}"
     doc = (REPO / "docs" / "external_data.md").read_text()
     assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"

@@ -1,8 +1,8 @@
-"""The numbers the README's "Beyond the paper" and "Your own data" sections quote, rendered
+"""The numbers docs/beyond.md's results and docs/usage.md's "Your own data" quote, rendered
 from the default run's artefacts (identifiability, manifold points, design sensitivity, the
 shipped examples' structure tables) at their printed precision.
-``tests/test_readme_numbers.py`` renders them from a fresh run and checks that the README
-says exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
+``tests/test_readme_numbers.py`` renders them from a fresh run and checks that those pages
+say exactly these; ``python -m qrmuscle.readme_numbers results/rat_gastrocnemius`` prints them.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def _row(t, data, parameter):
 
 
 def beyond_numbers(muscle_dir) -> dict[str, str]:
-    """{name: printed text} of every number the README's beyond section quotes."""
+    """{name: printed text} of every number docs/beyond.md's results section quotes."""
     d = Path(muscle_dir)
     idf = read_parquet(d / "identifiability.parquet")
     man = read_parquet(d / "manifold" / "points.parquet")
@@ -57,7 +57,7 @@ def beyond_numbers(muscle_dir) -> dict[str, str]:
 
 
 def structure_numbers(external_dir) -> dict[str, str]:
-    """The README's structure-fit numbers: the known-answer example's summary sentence (its
+    """The structure-fit numbers of docs/usage.md: the known-answer example's summary sentence (its
     artefact's provenance ``summary``), the emulated rig example's verdict, and the
     known-answer row of docs/external_data.md's table (6 significant digits)."""
     from .artefacts import read_provenance
