@@ -105,6 +105,71 @@ def calibration_blocks(calibration_dir) -> dict[str, str]:
     return out
 
 
+def rig_sizing_numbers(config, muscle="rat_gastrocnemius") -> dict[str, str]:
+    """docs/muscle_zoo.md's numbers of the rig sized to the muscle, from the configured rig
+    (``hw.rig``) and the paper's muscle: the wire/SE stiffness ratio the sizing keeps, the
+    controller's discrete damping number D_PDE,max dt / (J / r^2), the fastest plant mode's
+    omega h at the configured RK4 substeps, and the controller loop's spectral radius on the
+    muscle's own SE and on a 1e6 N/m one (the emulator's stability test, tests/test_config.py)."""
+    from .config import muscle_masses, muscle_pde_parameters, rig_values
+    from .rig import Rig, controller_loop_radius, plant_fastest_rad_s
+
+    rig = Rig.from_config(rig_values(config["hw"]["rig"]))
+    R, D = muscle_pde_parameters(config, muscle)
+    k = float(config["muscles"][muscle]["k_SE_N_m"])
+    dt = 1.0 / rig.control_rate_Hz
+    w_h = plant_fastest_rad_s(rig, k, min(muscle_masses(config, muscle))) * dt / rig.substeps
+
+    def radius(k_se):
+        return max(controller_loop_radius(rig, k_se, d) for d in (R * D, D))
+
+    from .rig import PAPER_F_MAX_N, PAPER_K_SE_N_m, paper_D_PDE_max_N_s_m
+
+    return {
+        "reference": (f"s = F_max/{PAPER_F_MAX_N:g} N, σ = k_SE/{PAPER_K_SE_N_m:g} N/m, "
+                      f"δ = D_PDE,max/{paper_D_PDE_max_N_s_m():.1f} N s/m"),
+        "floor": f"controller's floor {rig.damping_floor_fraction:g} R D",
+        "wire_ratio": f"the wire/SE stiffness ratio stays {rig.wire_stiffness_N_m / k:.3g}",
+        "damping_number": f"stays the paper rig's {D * dt / rig.motor_mass_kg:.2f}",
+        "substeps": f"the rat's {rig.substeps} give {w_h:.2f}",
+        "radius_own": f"radius {radius(k):.3f}, no saturated sample",
+        "radius_stiff": f"1e6 N/m SE has radius {radius(1e6):.3f}",
+    }
+
+
+def rig_saturation_numbers(muscle_dir) -> dict[str, str]:
+    """docs/muscle_zoo.md's counts of the default run's rig: motor-saturated QR_M samples and
+    points read with negative tension (QR_F, QR_M, kappa_v iso-points), over all report seeds."""
+    import pyarrow.parquet as pq
+
+    d = Path(muscle_dir) / "hw"
+    sat = pq.read_table(d / "qrm_recordings.parquet", columns=["motor_saturated"]).column(0)
+    qrf, qrm, kap = (read_parquet(d / f"{n}_points.parquet") for n in ("qrf", "qrm", "kappa"))
+    neg_f = qrf[qrf["negative_tension"]]
+    neg_m = qrm[qrm["negative_tension"]]
+    light = sorted(qrm["mass_kg"].unique())[:neg_m["mass_kg"].nunique()]
+    lightest = ("the lightest masses" if sorted(neg_m["mass_kg"].unique()) == light
+                else "not only the lightest masses")
+    forces = ", ".join(f"{f:g} N" for f in sorted(neg_f["F_ext_N"].unique()))
+    return {
+        "saturated": f"clips {int(np.sum(sat.to_numpy()))} of {len(sat)} QR_M samples",
+        "qrf": f"{len(neg_f)} of {len(qrf)} QR_F points (at {forces})",
+        "qrm": f"{len(neg_m)} of {len(qrm)} QR_M points ({lightest}, {neg_m['mass_kg'].nunique()} of "
+               f"{qrm['mass_kg'].nunique()})",
+        "kappa": f"{int(kap['negative_tension'].sum())} of {len(kap)} κ_v iso-points",
+    }
+
+
+def frictionless_rig_numbers(muscle_dir) -> str:
+    """docs/calibration.md's sentence on the frictionless rig at 2 kHz, from the default run's
+    design study (``design/sensitivity.parquet``, hw_qrf at frictionless_control_rate_Hz 2000)."""
+    des = read_parquet(Path(muscle_dir) / "design" / "sensitivity.parquet")
+    r = des[(des["factor"] == "frictionless_control_rate_Hz") & (des["value"] == 2000.0)
+            & (des["dataset"] == "hw_qrf")].iloc[0]
+    return (f"reads D {abs(100 * r['D_rel_error']):.0f} % {'low' if r['D_rel_error'] < 0 else 'high'}"
+            f" and R {abs(r['R_error']):.2f} {'high' if r['R_error'] > 0 else 'low'}")
+
+
 if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
     for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
                                "results/rat_gastrocnemius").items():
