@@ -68,3 +68,25 @@ def test_config_readme_key_table_numbers_are_the_config():
     assert f"(shipped: {cfg['calibration']['seeds'][0]})" in doc
     mm = manifold_masses(cfg, M)
     assert f"(the rat's {min(mm):g} … {max(mm):g} kg)" in doc
+
+
+def test_beyond_results_config_values_are_the_config():
+    """The config values docs/beyond.md's results section quotes beside the rendered numbers."""
+    from qrmuscle.config import muscle_pde_parameters
+
+    cfg = default_config()
+    idf, des = cfg["beyond"]["identifiability"], cfg["beyond"]["design"]
+    doc = (REPO / "docs" / "beyond.md").read_text()
+    start = doc.index("## Results of the default run")
+    section = _flat(doc[start:doc.index("\n## ", start + 1)])
+    lo, hi = idf["bound_factors"]
+    friction = des["factors"]["motor_coulomb_scale"]
+    enc = des["factors"]["encoder_counts_per_rev"]
+    for text in (f"{1000 * idf['noise_velocity_m_s']:g} mm/s velocity noise",
+                 f"bounds ×{lo:g} … ×{hi:g} about the truth",
+                 f"(`max_nfev: {idf['max_nfev']}`)",
+                 f"default grid, {des['repeats']} repeats",
+                 f"at {', '.join(f'{f:g}' for f in friction)}× the calibrated friction",
+                 f"nominal {muscle_pde_parameters(cfg, M)[1]:.1f}",
+                 f"from {min(enc):g} to {max(enc):g} counts/rev"):
+        assert text in section, f"docs/beyond.md lacks {text!r}"
