@@ -36,7 +36,7 @@ def readme_run(tmp_path_factory):
         shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
     snakemake(wd, "-j2", f"results/{M}/reproduction.parquet", f"results/{M}/hw/seed_table.md",
               f"results/{M}/identifiability.parquet", f"results/{M}/manifold/points.parquet",
-              f"results/{M}/design/sensitivity.parquet",
+              f"results/{M}/design/sensitivity.parquet", f"results/{M}/figures/fig7_kappa.png",
               "results/external/example_model_qrm/structure.parquet",
               "results/external/example_rig_qrm/structure.parquet")
     return wd / "results"
@@ -153,3 +153,28 @@ def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
         assert " ".join(nums[key].split()) in usage, f"docs/usage.md lacks {nums[key]!r}"
     doc = (REPO / "docs" / "external_data.md").read_text()
     assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"
+
+
+def test_readme_figure_is_the_default_runs_fig7(default_run):
+    """docs/fig7_kappa.png, the README's figure, is a fresh default run's Fig. 7, pixel for pixel
+    (it went stale once: drawn before the second-pass rig)."""
+    from PIL import Image
+
+    shipped = np.asarray(Image.open(REPO / "docs" / "fig7_kappa.png").convert("RGBA"))
+    fresh = np.asarray(Image.open(default_run / "figures" / "fig7_kappa.png").convert("RGBA"))
+    assert shipped.shape == fresh.shape
+    n = int(np.any(shipped != fresh, axis=-1).sum())
+    assert n == 0, f"{n} pixels differ: copy results/{M}/figures/fig7_kappa.png to docs/"
+
+
+def test_docs_run_numbers_are_the_artefacts(default_run):
+    """docs/muscle_zoo.md's rig counts and docs/calibration.md's frictionless-rig sentence,
+    rendered from the fresh run's artefacts."""
+    from qrmuscle.readme_numbers import frictionless_rig_numbers, rig_saturation_numbers
+
+    zoo = " ".join((REPO / "docs" / "muscle_zoo.md").read_text().split())
+    for name, text in rig_saturation_numbers(default_run).items():
+        assert " ".join(text.split()) in zoo, f"{name}: docs/muscle_zoo.md lacks {text!r}"
+    cal = " ".join((REPO / "docs" / "calibration.md").read_text().split())
+    text = frictionless_rig_numbers(default_run)
+    assert text in cal, f"docs/calibration.md lacks {text!r}"
