@@ -36,7 +36,7 @@ def readme_run(tmp_path_factory):
         shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
     snakemake(wd, "-j2", f"results/{M}/reproduction.parquet", f"results/{M}/hw/seed_table.md",
               f"results/{M}/identifiability.parquet", f"results/{M}/manifold/points.parquet",
-              f"results/{M}/design/sensitivity.parquet",
+              f"results/{M}/design/sensitivity.parquet", f"results/{M}/figures/fig7_kappa.png",
               "results/external/example_model_qrm/structure.parquet",
               "results/external/example_rig_qrm/structure.parquet")
     return wd / "results"
@@ -126,15 +126,17 @@ def beyond_run(readme_run):
 
 
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
-    """Every number of the README's beyond section, rendered from a fresh run's artefacts at
-    its printed precision, stands in the README (a stale or typed number fails)."""
+    """Every number of docs/beyond.md's results section (the README's beyond section until
+    issue 22), rendered from a fresh run's artefacts at
+    its printed precision, stands there (a stale or typed number fails)."""
     from qrmuscle.report.readme_numbers import beyond_numbers
 
-    text = (REPO / "README.md").read_text()
-    section = text[text.index("## Beyond the paper"):text.index("## Performance")]
+    text = (REPO / "docs" / "beyond.md").read_text()
+    start = text.index("## Results of the default run")
+    section = text[start:text.index("\n## ", start + 1)]
     flat = " ".join(section.split())
     for name, value in beyond_numbers(beyond_run).items():
-        assert " ".join(value.split()) in flat, f"{name}: README lacks {value!r}"
+        assert " ".join(value.split()) in flat, f"{name}: docs/beyond.md lacks {value!r}"
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +148,33 @@ def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
     from qrmuscle.report.readme_numbers import structure_numbers
 
     nums = structure_numbers(structure_run)
-    readme = " ".join((REPO / "README.md").read_text().split())
+    usage = " ".join((REPO / "docs" / "usage.md").read_text().split())
     for key in ("known_summary", "rig_verdict"):
-        assert " ".join(nums[key].split()) in readme, f"README lacks {nums[key]!r}"
+        assert " ".join(nums[key].split()) in usage, f"docs/usage.md lacks {nums[key]!r}"
     doc = (REPO / "docs" / "external_data.md").read_text()
     assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"
+
+
+def test_readme_figure_is_the_default_runs_fig7(default_run):
+    """docs/fig7_kappa.png, the README's figure, is a fresh default run's Fig. 7, pixel for pixel
+    (it went stale once: drawn before the second-pass rig)."""
+    from PIL import Image
+
+    shipped = np.asarray(Image.open(REPO / "docs" / "fig7_kappa.png").convert("RGBA"))
+    fresh = np.asarray(Image.open(default_run / "figures" / "fig7_kappa.png").convert("RGBA"))
+    assert shipped.shape == fresh.shape
+    n = int(np.any(shipped != fresh, axis=-1).sum())
+    assert n == 0, f"{n} pixels differ: copy results/{M}/figures/fig7_kappa.png to docs/"
+
+
+def test_docs_run_numbers_are_the_artefacts(default_run):
+    """docs/muscle_zoo.md's rig counts and docs/calibration.md's frictionless-rig sentence,
+    rendered from the fresh run's artefacts."""
+    from qrmuscle.readme_numbers import frictionless_rig_numbers, rig_saturation_numbers
+
+    zoo = " ".join((REPO / "docs" / "muscle_zoo.md").read_text().split())
+    for name, text in rig_saturation_numbers(default_run).items():
+        assert " ".join(text.split()) in zoo, f"{name}: docs/muscle_zoo.md lacks {text!r}"
+    cal = " ".join((REPO / "docs" / "calibration.md").read_text().split())
+    text = frictionless_rig_numbers(default_run)
+    assert text in cal, f"docs/calibration.md lacks {text!r}"
