@@ -540,13 +540,16 @@ def recording_chain_velocity_m_s(y_m, rate_Hz, cutoff_Hz, order):
     return lfilter(b, a, dy, axis=-1)
 
 
-def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng):
+def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng,
+            compiled=True):
     """Run the rig for n conditions at once and return its 1 kHz recordings.
 
     load_kind: "qrf" (``load`` = F_ext_N per run, second motor) or "qrm" (``load`` =
     mass_kg per run, weight over the wheel).  Time runs from -t_release_s (SE slack, q_AE = 1)
     to t_after_s after the release command.  Per tick: sensors, controller, one period of
-    the plant (``rig.substeps`` RK4 substeps).
+    the plant (``rig.substeps`` RK4 substeps).  ``compiled``: the time loop of
+    ``rig_kernel`` (numba), else this module's NumPy loop; the two make the same bits
+    (tests/test_rig_kernel.py).
     """
     load = np.asarray(load, dtype=float)
     n = load.size
@@ -558,6 +561,22 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     mech = _Mechanics(rig, muscle, geometry, load_kind, load, rv)
     ctrl = _Controller(rig, muscle, n)
     p = _initial_plant(rig, geometry, load_kind, load, rv.F3_const)
+    loop = _loop_compiled if compiled else _loop_numpy
+    out, sat, floor_hit = loop(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, time,
+                               h)
+    v1 = v2 = None
+    if rig.recording_velocity_filter_Hz > 0:
+        v1, v2 = (recording_chain_velocity_m_s(out[k], rig.control_rate_Hz,
+                                               rig.recording_velocity_filter_Hz,
+                                               rig.recording_velocity_filter_order)
+                  for k in ("y1", "y2"))
+    return Recording(time, out["y1"], out["y2"], out["F"], rv.release_s, out["true_y2"],
+                     out["true_F"], sat, floor_hit, v1, v2)
+
+
+def _loop_numpy(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, time, h):
+    """The time loop in NumPy, vectorised across runs: the reference of the compiled one."""
+    n, n_ticks = load.size, time.size
     y1_start = p.y1.copy()
     out = {k: np.empty((n, n_ticks)) for k in ("y1", "y2", "F", "true_y2", "true_F")}
     sat = np.zeros((n, n_ticks), dtype=bool)
@@ -573,14 +592,58 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
         F_cmd, sat[:, i], floor_hit[:, i] = ctrl.command(y1m, Fm)
         for s in range(rig.substeps):
             mech.substep(p, time[i] + s * h, F_cmd)
-    v1 = v2 = None
-    if rig.recording_velocity_filter_Hz > 0:
-        v1, v2 = (recording_chain_velocity_m_s(out[k], rig.control_rate_Hz,
-                                               rig.recording_velocity_filter_Hz,
-                                               rig.recording_velocity_filter_order)
-                  for k in ("y1", "y2"))
-    return Recording(time, out["y1"], out["y2"], out["F"], rv.release_s, out["true_y2"],
-                     out["true_F"], sat, floor_hit, v1, v2)
+    return out, sat, floor_hit
+
+
+def _loop_compiled(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, time, h):
+    """The time loop of ``rig_kernel`` (one compiled loop per run) on the same per-run values,
+    initial plant and scalar factors as ``_loop_numpy``."""
+    from . import rig_kernel as rk
+
+    n, n_ticks = load.size, time.size
+    lane = np.empty((n, rk.N_LANE))
+    h_plant = mech.h
+    cols = {
+        rk.K_SE: mech.k, rk.L_SE0: mech.l0, rk.C_SE: rig.se_damping_N_s_m, rk.M1: mech.m1,
+        rk.C1: rv.c1, rk.FC1: rv.Fc1, rk.FS1: rig.motor_stribeck_N,
+        rk.VS1: rig.motor_stribeck_velocity_m_s, rk.M2: mech.m2, rk.FC2: rv.Fc2,
+        rk.K_W: rig.wire_stiffness_N_m, rk.C_W: rig.wire_damping_N_s_m,
+        rk.L_W: rig.wire_rest_length_m, rk.M3: rv.m3,
+        rk.F3: 0.0 if rv.F3_const is None else rv.F3_const, rk.FC3: rv.Fc3, rk.C3: rv.c3,
+        rk.LOAD: load, rk.RELEASE: rv.release_s, rk.Q1: rig.encoder_step_m,
+        rk.Q2: rig.linear_encoder_resolution_m, rk.QF: rig.loadcell_resolution_N,
+        rk.F_AE: ctrl.F_AE, rk.F_MAX: muscle.F_max_N, rk.D_MAX: muscle.D_PDE_max_N_s_m,
+        rk.R_PDE: muscle.R_PDE,
+        rk.D_FLOOR: rig.damping_floor_fraction * muscle.R_PDE * muscle.D_PDE_max_N_s_m,
+        rk.F_MOTOR_MAX: rig.motor_force_max_N,
+        rk.COMP_SLIDE: rig.friction_compensation_fraction * rig.motor_coulomb_N,
+        rk.COMP_REST: rig.friction_compensation_standstill_fraction * rig.motor_coulomb_N,
+        rk.COMP_V: rig.friction_compensation_velocity_m_s,
+        rk.COMP_E0: rig.friction_compensation_force_N, rk.ALPHA: ctrl.alpha,
+        # the exact lags' factors as _Mechanics.substep's lag() computes them
+        rk.EI_HALF: np.exp(-(0.5 * h_plant) / mech.tau_i),
+        rk.EI_FULL: np.exp(-h_plant / mech.tau_i),
+        rk.E2_HALF: np.exp(-(0.5 * h_plant) / mech.tau_2),
+        rk.E2_FULL: np.exp(-h_plant / mech.tau_2),
+        rk.A_CELL: 1.0 - np.exp(-2.0 * np.pi * rig.loadcell_bandwidth_Hz * h_plant),
+        rk.Y1_0: p.y1, rk.Y2_0: p.y2, rk.Y3_0: p.y3, rk.FE_0: p.Fe,
+    }
+    if len(cols) != rk.N_LANE:
+        raise RuntimeError("rig_kernel's lane table and rig._loop_compiled disagree")
+    for c, v in cols.items():
+        lane[:, c] = np.broadcast_to(np.asarray(v, dtype=float), (n,))
+    out = {k: np.empty((n, n_ticks)) for k in ("y1", "y2", "F", "true_y2", "true_F")}
+    sat = np.zeros((n, n_ticks), dtype=bool)
+    floor_hit = np.zeros((n, n_ticks), dtype=bool)
+    comp = bool(rig.friction_compensation_fraction != 0
+                or rig.friction_compensation_standstill_fraction != 0)
+    stribeck = bool(np.any(np.asarray(rig.motor_stribeck_N) != 0))
+    rk.kernel()(lane, np.ascontiguousarray(rv.noise_N, dtype=float),
+                np.ascontiguousarray(time, dtype=float), float(ctrl.dt), float(h_plant),
+                float(h), int(rig.substeps), load_kind == "qrf", comp,
+                bool(rig.loadcell_bandwidth_Hz > 0), stribeck, out["y1"], out["y2"], out["F"],
+                out["true_y2"], out["true_F"], sat, floor_hit)
+    return out, sat, floor_hit
 
 
 def _add(st, ks, f):
