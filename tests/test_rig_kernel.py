@@ -1,4 +1,4 @@
-"""The rig's compiled time loop (qrmuscle.rig_kernel) against its NumPy loop (rig._loop_numpy).
+"""The rig's compiled time loop (qrmuscle.rig.kernel) against its NumPy loop (rig.emulator's).
 
 Tolerance: none.  Both paths run the same IEEE operations per run in the same order, so every
 recorded array must be equal bit for bit, not only with the mechanisms off (whose digests
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 import rig_reference as rr
 
-from qrmuscle import rig
-from qrmuscle.design import CommonRandomNumbers
+from qrmuscle.rig import emulator as rig
+from qrmuscle.studies.design import CommonRandomNumbers
 
 ARRAYS = ("time_s", "y1_m", "y2_m", "force_N", "release_s", "true_y2_m", "true_force_N",
           "motor_saturated", "damping_at_floor", "v1_m_s", "v2_m_s")
@@ -72,7 +72,7 @@ def test_compiled_loop_takes_per_run_values_as_the_design_study_passes_them():
     for compiled in (True, False):
         for kind, load in (("qrm", np.tile([0.3, 0.6, 1.0], 2)),
                            ("qrf", np.tile([2.0, 6.0, 11.0], 2))):
-            rng = CommonRandomNumbers(rig._seeded_rng(3, m.name, f"design/{kind}"), 2)
+            rng = CommonRandomNumbers(rig.seeded_rng(3, m.name, f"design/{kind}"), 2)
             out[compiled, kind] = rig.emulate(mus, geo, r, kind, load, 0.6, 0.2, rng,
                                               compiled=compiled)
     for kind in ("qrm", "qrf"):
@@ -94,9 +94,9 @@ def test_compiled_loop_on_an_unstable_rig():
 
 def test_importing_the_rig_compiles_nothing():
     """numba is imported (and the kernel compiled or loaded) on the first emulation only."""
-    code = ("import sys; import qrmuscle.rig, qrmuscle.rig_kernel; "
+    code = ("import sys; import qrmuscle.rig.emulator, qrmuscle.rig.kernel; "
             "print('numba' in sys.modules)")
-    env_path = str(Path(rig.__file__).resolve().parents[1])
+    env_path = str(Path(rig.__file__).resolve().parents[2])
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={"PYTHONPATH": env_path, "PATH": ""}, check=True)
     assert res.stdout.strip() == "False"

@@ -548,7 +548,7 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     mass_kg per run, weight over the wheel).  Time runs from -t_release_s (SE slack, q_AE = 1)
     to t_after_s after the release command.  Per tick: sensors, controller, one period of
     the plant (``rig.substeps`` RK4 substeps).  ``compiled``: the time loop of
-    ``rig_kernel`` (numba), else this module's NumPy loop; the two make the same bits
+    ``rig.kernel`` (numba), else this module's NumPy loop; the two make the same bits
     (tests/test_rig_kernel.py).
     """
     load = np.asarray(load, dtype=float)
@@ -596,9 +596,9 @@ def _loop_numpy(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, time,
 
 
 def _loop_compiled(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, time, h):
-    """The time loop of ``rig_kernel`` (one compiled loop per run) on the same per-run values,
+    """The time loop of ``rig.kernel`` (one compiled loop per run) on the same per-run values,
     initial plant and scalar factors as ``_loop_numpy``."""
-    from . import rig_kernel as rk
+    from . import kernel as rk
 
     n, n_ticks = load.size, time.size
     lane = np.empty((n, rk.N_LANE))
@@ -629,7 +629,7 @@ def _loop_compiled(rig, muscle, geometry, load_kind, load, rv, mech, ctrl, p, ti
         rk.Y1_0: p.y1, rk.Y2_0: p.y2, rk.Y3_0: p.y3, rk.FE_0: p.Fe,
     }
     if len(cols) != rk.N_LANE:
-        raise RuntimeError("rig_kernel's lane table and rig._loop_compiled disagree")
+        raise RuntimeError("rig.kernel's lane table and rig._loop_compiled disagree")
     for c, v in cols.items():
         lane[:, c] = np.broadcast_to(np.asarray(v, dtype=float), (n,))
     out = {k: np.empty((n, n_ticks)) for k in ("y1", "y2", "F", "true_y2", "true_F")}
