@@ -14,9 +14,10 @@ muscles:
 t_release_s: 3.0          # isometric pre-phase before the electromagnet releases (t_QR)
 
 qrf:
-  force_min_N: 0.2        # forces: `steps` values evenly spaced in [force_min_N, F_max_N)
-  force_min_fraction: 0.01493652  # ... with force_min_N = this x F_max_N (6 digits: 0.2 N for
-                                  # the rat); null: force_min_N for every muscle
+  # forces: `steps` values evenly spaced in [force_min, F_max_N), force_min = this x F_max_N
+  # (6 digits: the paper's 0.2 N for the rat). Or instead an absolute `force_min_N` for every
+  # muscle, with this key null or absent (both set is refused: one would be ignored)
+  force_min_fraction: 0.01493652
   steps: 19
   t_eval_s: 0.5           # velocity read 0.5 s after release
   repeats: 10             # repeats per force on the emulated hardware
@@ -139,7 +140,7 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     t_max_time_scales: 3.0  # horizon: x the slowest condition's decay time ln(2/tol)/rate (linearised; sqrt(m/k), D/k)
   identifiability:        # simulation-in-the-loop fits of D_PDE,max, R_PDE, k_SE
     seed: 20120213        # noise of the simulated data
-    qrf_steps: 6          # QR_F forces evenly in [qrf.force_min_N, F_max_N)
+    qrf_steps: 6          # QR_F forces evenly in [the muscle's qrf force_min, F_max_N)
     qrf_repeats: 2
     qrm_weight_fractions: [0.07326363, 0.21979089, 0.43958178, 0.65937267]  # rat: 0.1 ... 0.9 kg
     qrm_repeats: 2

@@ -50,7 +50,8 @@ def test_default_muscle_and_protocol_are_the_papers():
     assert cfg["muscles"]["rat_gastrocnemius"] == paper["rat_gastrocnemius"]
     printed = paper["printed_results"]
     assert cfg["t_release_s"] == printed["t_release_s"]
-    assert cfg["qrf"]["force_min_N"] == printed["qrf_force_min_N"]
+    assert "force_min_N" not in cfg["qrf"]  # the fraction acts; both set is refused
+    assert muscle_force_min_N(cfg, "rat_gastrocnemius") == printed["qrf_force_min_N"]
     assert cfg["qrf"]["steps"] == printed["qrf_steps"]
     assert cfg["qrf"]["t_eval_s"] == printed["qrf_t_eval_s"]
     assert cfg["solver"]["rtol"] == cfg["solver"]["atol"] == printed["solver_tolerance"]
@@ -80,27 +81,40 @@ def test_qrf_forces_are_19_steps_below_F_max():
 
 
 @pytest.mark.parametrize(
-    "path, value, message",
+    "path, value, key, value_text, bound",
     [
-        (("muscles", "rat_gastrocnemius", "F_max_N"), 0.0, "F_max_N"),
-        (("muscles", "rat_gastrocnemius", "F_max_N"), "big", "F_max_N"),
-        (("muscles", "rat_gastrocnemius", "hill_A_N"), -2.0, "hill_A_N"),
-        (("muscles", "rat_gastrocnemius", "hill_B_m_s"), 0.0, "hill_B_m_s"),
-        (("muscles", "rat_gastrocnemius", "kappa_v"), -0.1, "kappa_v"),
-        (("muscles", "rat_gastrocnemius", "kappa_v"), 1.0, "kappa_v"),
-        (("muscles", "rat_gastrocnemius", "k_SE_N_m"), 0.0, "k_SE_N_m"),
-        (("qrf", "steps"), 0, "qrf.steps"),
-        (("qrf", "repeats"), 2.5, "qrf.repeats"),
-        (("qrf", "force_min_fraction"), 1.0, "qrf.force_min_fraction"),
-        (("solver", "rtol"), 0.0, "solver.rtol"),
-        (("solver", "atol"), -1e-7, "solver.atol"),
-        (("qrm", "weight_fractions"), [0.1, 0.0], "qrm.weight_fractions.1"),
-        (("qrm", "weight_fractions"), [0.1, 1.0], "qrm.weight_fractions.1"),
+        (("muscles", "rat_gastrocnemius", "F_max_N"), 0.0, "muscles.rat_gastrocnemius.F_max_N",
+         "0.0", "less than or equal to the minimum of 0"),
+        (("muscles", "rat_gastrocnemius", "F_max_N"), "big", "muscles.rat_gastrocnemius.F_max_N",
+         "'big'", "not of type 'number'"),
+        (("muscles", "rat_gastrocnemius", "hill_A_N"), -2.0,
+         "muscles.rat_gastrocnemius.hill_A_N", "-2.0", "less than or equal to the minimum of 0"),
+        (("muscles", "rat_gastrocnemius", "hill_B_m_s"), 0.0,
+         "muscles.rat_gastrocnemius.hill_B_m_s", "0.0", "less than or equal to the minimum of 0"),
+        (("muscles", "rat_gastrocnemius", "kappa_v"), -0.1, "muscles.rat_gastrocnemius.kappa_v",
+         "-0.1", "less than the minimum of 0"),
+        (("muscles", "rat_gastrocnemius", "kappa_v"), 1.0, "muscles.rat_gastrocnemius.kappa_v",
+         "1.0", "greater than or equal to the maximum of 1"),
+        (("muscles", "rat_gastrocnemius", "k_SE_N_m"), 0.0, "muscles.rat_gastrocnemius.k_SE_N_m",
+         "0.0", "less than or equal to the minimum of 0"),
+        (("qrf", "steps"), 0, "qrf.steps", "0", "less than the minimum of 1"),
+        (("qrf", "repeats"), 2.5, "qrf.repeats", "2.5", "not of type 'integer'"),
+        (("qrf", "force_min_fraction"), 1.0, "qrf.force_min_fraction", "1.0",
+         "greater than or equal to the maximum of 1"),
+        (("solver", "rtol"), 0.0, "solver.rtol", "0.0", "less than or equal to the minimum of 0"),
+        (("solver", "atol"), -1e-7, "solver.atol", "-1e-07",
+         "less than or equal to the minimum of 0"),
+        (("qrm", "weight_fractions"), [0.1, 0.0], "qrm.weight_fractions.1", "0.0",
+         "less than or equal to the minimum of 0"),
+        (("qrm", "weight_fractions"), [0.1, 1.0], "qrm.weight_fractions.1", "1.0",
+         "greater than or equal to the maximum of 1"),
         (("muscles", "rat_gastrocnemius", "masses_kg"), [0.1, 1.5],
-         "mass 1.5 kg of muscle 'rat_gastrocnemius'"),
+         "muscles.rat_gastrocnemius.masses_kg", "mass 1.5 kg of muscle 'rat_gastrocnemius'",
+         "bound: mass < 1.36493 kg"),
     ],
 )
-def test_bad_values_are_refused_naming_key_and_bound(path, value, message):
+def test_bad_values_are_refused_naming_key_and_bound(path, value, key, value_text, bound):
+    """The message names the key, the value given and the bound it breaks, on one line."""
     cfg = default_config()
     node = cfg
     for k in path[:-1]:
@@ -108,12 +122,15 @@ def test_bad_values_are_refused_naming_key_and_bound(path, value, message):
     node[path[-1]] = value
     with pytest.raises(ConfigError) as e:
         check_config(cfg)
-    assert message in str(e.value)
+    lines = [ln for ln in str(e.value).splitlines() if key in ln]
+    assert lines, str(e.value)
+    assert any(value_text in ln and bound in ln for ln in lines), str(e.value)
 
 
 def test_absolute_force_min_is_checked_when_no_fraction_is_set():
     cfg = default_config()
     cfg["qrf"]["force_min_fraction"] = None
+    cfg["qrf"]["force_min_N"] = 0.2
     check_config(cfg)
     cfg["qrf"]["force_min_N"] = 13.39
     with pytest.raises(ConfigError, match="force_min_N = 13.39 must be below"):
@@ -126,6 +143,7 @@ def test_qrf_forces_scale_with_the_muscle_and_are_the_papers_for_the_rat():
     cfg["muscles"]["mouse"] = dict(cfg["muscles"]["rat_gastrocnemius"], F_max_N=0.4)
     assert muscle_force_min_N(cfg, "mouse") == pytest.approx(0.2 * 0.4 / 13.39, rel=1e-6)
     cfg["qrf"]["force_min_fraction"] = None
+    cfg["qrf"]["force_min_N"] = 0.2
     assert muscle_force_min_N(cfg, "mouse") == 0.2
 
 
@@ -189,12 +207,69 @@ def test_loads_scale_with_the_muscle(name):
 
 
 def test_muscles_own_masses_replace_the_fractions():
+    """A muscle's own masses replace the fractions for it; the fractions still act for the
+    muscle without its own (so they are not dead keys); with every muscle's own lists set,
+    the fractions may be left out."""
     cfg = default_config()
     cfg["muscles"]["rat_gastrocnemius"]["masses_kg"] = [0.2, 0.4]
     cfg["muscles"]["rat_gastrocnemius"]["hw_masses_kg"] = [0.3]
+    cfg["muscles"]["other"] = dict(default_config()["muscles"]["rat_gastrocnemius"])
     check_config(cfg)
     assert muscle_masses(cfg, "rat_gastrocnemius") == [0.2, 0.4]
     assert muscle_hw_masses(cfg, "rat_gastrocnemius") == [0.3]
+    assert muscle_masses(cfg, "other") == [round(0.05 * i, 2) for i in range(1, 25)]
+    del cfg["muscles"]["other"], cfg["qrm"]["weight_fractions"]
+    del cfg["hw"]["qrm_weight_fractions"]
+    check_config(cfg)
+    assert muscle_masses(cfg, "rat_gastrocnemius") == [0.2, 0.4]
+
+
+def _own_lists(c, *keys):
+    for k in keys:
+        c["muscles"]["rat_gastrocnemius"][k] = [0.3]
+
+
+def _both_force_mins(c):
+    c["qrf"]["force_min_N"] = 0.2
+
+
+def _no_force_min(c):
+    c["qrf"]["force_min_fraction"] = None
+
+
+# (edit, the key ignored, the key that wins): every pair of keys where one replaces the other
+DEAD_KEYS = [
+    (_both_force_mins, "qrf.force_min_N = 0.2 is ignored", "qrf.force_min_fraction = 0.01493652"),
+    (lambda c: _own_lists(c, "masses_kg"), "qrm.weight_fractions is ignored",
+     "muscles.rat_gastrocnemius.masses_kg wins"),
+    (lambda c: _own_lists(c, "hw_masses_kg"), "hw.qrm_weight_fractions is ignored",
+     "muscles.rat_gastrocnemius.hw_masses_kg wins"),
+]
+
+
+@pytest.mark.parametrize("edit, ignored, wins", DEAD_KEYS)
+def test_a_key_that_cannot_take_effect_is_refused_naming_both_keys(edit, ignored, wins):
+    """No silent config (issue 22): a key set but replaced by another is refused, naming the
+    key ignored and the key that wins, on one line of the message."""
+    cfg = default_config()
+    edit(cfg)
+    with pytest.raises(ConfigError) as e:
+        check_config(cfg)
+    assert any(ignored in ln and wins in ln for ln in str(e.value).splitlines()), str(e.value)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (_no_force_min, "qrf: neither force_min_N nor force_min_fraction is set"),
+    (lambda c: c["qrm"].pop("weight_fractions"),
+     "qrm.weight_fractions is not set, and muscle(s) rat_gastrocnemius have no"),
+    (lambda c: c["hw"].pop("qrm_weight_fractions"),
+     "hw.qrm_weight_fractions is not set, and muscle(s) rat_gastrocnemius have no"),
+])
+def test_a_load_nothing_replaces_is_required(edit, message):
+    cfg = default_config()
+    edit(cfg)
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        check_config(cfg)
 
 
 def _very_stiff(c):

@@ -87,10 +87,47 @@ def cross_field_errors(config) -> list[str]:
         if isinstance(b, list) and len(b) == 2 and all(_num(v) for v in b) and b[0] >= b[1]:
             errs.append(f"fit.{key} = {b}: lower bound must be below upper bound")
     errs += _beyond_errors(config)
+    errs += dead_key_errors(config)
     errs += _sweep_errors(config)
     errs += _seed_errors(config)
     errs += _time_scale_errors(config)
     errs += _rig_errors(config)
+    return errs
+
+
+def dead_key_errors(config) -> list[str]:
+    """Keys set but unable to take effect, each refused naming the key ignored and the key
+    that wins (issue 22: no silent config); and the keys that must be set when nothing
+    replaces them. A switch set to its documented "off" value (``force_min_fraction: null``,
+    ``sweep.n_conditions: 0``, a rig mechanism's value 0) is not a dead key: the value says
+    what acts."""
+    errs = []
+    qrf = config.get("qrf", {})
+    fraction = qrf.get("force_min_fraction")
+    if "force_min_N" in qrf and fraction is not None:
+        errs.append(f"qrf.force_min_N = {qrf['force_min_N']} is ignored while "
+                    f"qrf.force_min_fraction = {fraction} is set (the fraction wins: every "
+                    "muscle's lowest QR_F force is force_min_fraction x F_max_N); remove "
+                    "qrf.force_min_N, or set qrf.force_min_fraction: null to use it")
+    elif "force_min_N" not in qrf and fraction is None:
+        errs.append("qrf: neither force_min_N nor force_min_fraction is set (the lowest QR_F "
+                    "force needs exactly one of them)")
+    muscles = config.get("muscles", {})
+    names = sorted(n for n, m in muscles.items() if isinstance(m, dict))
+    for own, section, key in (("masses_kg", "qrm", "weight_fractions"),
+                              ("hw_masses_kg", "hw", "qrm_weight_fractions")):
+        sec = config.get(section, {})
+        with_own = [n for n in names if own in muscles[n]]
+        if not names:
+            continue
+        if key in sec and len(with_own) == len(names):
+            owners = ", ".join(f"muscles.{n}.{own}" for n in with_own)
+            errs.append(f"{section}.{key} is ignored: every muscle has its own {own} "
+                        f"({owners} wins); remove {section}.{key} or one muscle's {own}")
+        elif key not in sec and len(with_own) < len(names):
+            lack = ", ".join(n for n in names if n not in with_own)
+            errs.append(f"{section}.{key} is not set, and muscle(s) {lack} have no "
+                        f"muscles.<name>.{own} to replace it")
     return errs
 
 
@@ -338,9 +375,8 @@ def muscle_force_min_N(config, muscle) -> float:
 
 def muscle_qrf(config, muscle, *keys) -> dict:
     """The ``qrf`` keys a rule needs, ``force_min_N`` resolved for the muscle."""
-    out = {k: config["qrf"][k] for k in keys}
-    if "force_min_N" in out:
-        out["force_min_N"] = muscle_force_min_N(config, muscle)
+    out = {k: muscle_force_min_N(config, muscle) if k == "force_min_N" else config["qrf"][k]
+           for k in keys}
     return out
 
 

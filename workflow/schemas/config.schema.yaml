@@ -36,26 +36,26 @@ properties:
   qrf:
     type: object
     additionalProperties: false
-    required: [force_min_N, steps, t_eval_s, repeats, load_bandwidth_Hz]
+    required: [steps, t_eval_s, repeats, load_bandwidth_Hz]
     properties:
       load_bandwidth_Hz:
         type: number
         exclusiveMinimum: 0
         description: bandwidth of the simulated QR_F load force (first-order lag, Hz)
-      force_min_N: {type: number, exclusiveMinimum: 0}
-      force_min_fraction: {type: [number, "null"], exclusiveMinimum: 0, exclusiveMaximum: 1, description: "optional: lowest QR_F force as a fraction of each muscle's F_max_N (replaces force_min_N)"}
+      force_min_N: {type: number, exclusiveMinimum: 0, description: "lowest QR_F force (N) of every muscle; exactly one of force_min_N and a non-null force_min_fraction"}
+      force_min_fraction: {type: [number, "null"], exclusiveMinimum: 0, exclusiveMaximum: 1, description: "lowest QR_F force as a fraction of each muscle's F_max_N (replaces force_min_N, which must then be absent)"}
       steps: {type: integer, minimum: 1}
       t_eval_s: {type: number, exclusiveMinimum: 0, description: "velocity read-out after release (s)"}
       repeats: {type: integer, minimum: 1, description: "repeats per force (emulated hardware)"}
   qrm:
     type: object
     additionalProperties: false
-    required: [weight_fractions, kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
+    required: [kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
                convergence_horizon_s]
     properties:
       weight_fractions:
         type: array
-        description: QR_M loads m g / F_max_N of each muscle (muscles.<name>.masses_kg replaces them)
+        description: QR_M loads m g / F_max_N of each muscle without its own muscles.<name>.masses_kg (required unless every muscle has one; refused if every muscle has one)
         minItems: 1
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       kappa_targets:
@@ -115,8 +115,7 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seeds, qrm_repeats, qrm_weight_fractions, scale_rig, qrf_record_after_s,
-               qrm_record_after_s, rig]
+    required: [seeds, qrm_repeats, scale_rig, qrf_record_after_s, qrm_record_after_s, rig]
     properties:
       seeds:
         type: array
@@ -127,7 +126,7 @@ properties:
       qrm_repeats: {type: integer, minimum: 1}
       qrm_weight_fractions:
         type: array
-        description: rig QR_M loads m g / F_max_N (muscles.<name>.hw_masses_kg replaces them)
+        description: rig QR_M loads m g / F_max_N of each muscle without its own muscles.<name>.hw_masses_kg (required unless every muscle has one; refused if every muscle has one)
         minItems: 1
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       scale_rig: {type: boolean, description: "size hw.rig (the paper's 13.39 N rig) to each muscle by rig.RIG_SCALING"}
