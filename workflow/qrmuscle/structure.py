@@ -227,7 +227,24 @@ def qrm_after_release(thetas, masses_kg, t_eval, tol=SOLVER_TOL):
     if np.any(res.status == STATUS_FAILED):
         bad = int(np.nonzero(res.status == STATUS_FAILED)[0][0])
         raise StructureError(f"integration failed: {res.message[bad]}")
+    _raise_non_finite(res.y_eval, th, masses_kg, t_eval)
     return res.y_eval.reshape(th.shape[0], masses_kg.size, len(t_eval), 3)
+
+
+def _raise_non_finite(y_eval, thetas, masses_kg, t_eval):
+    """A model state that is not finite at a sample time (a lane that stopped early or
+    overflowed) raises: no NaN of the model in the loop may become a residual, a chi^2 or an
+    estimate (issue 22)."""
+    bad = ~np.all(np.isfinite(y_eval), axis=2)  # (lanes, n_t)
+    if not bad.any():
+        return
+    lane = int(np.nonzero(bad.any(axis=1))[0][0])
+    s, i = divmod(lane, masses_kg.size)
+    t0 = float(t_eval[int(np.argmax(bad[lane]))])
+    raise StructureError(
+        f"the model's QR_M state is not finite from t = {t0:.6g} s on (mass {masses_kg[i]:g} "
+        f"kg, theta D, R, k, F = {', '.join(f'{x:.6g}' for x in thetas[s])}; "
+        f"{int(bad.sum())} of {bad.size} lane samples): refused, not fitted")
 
 
 class Problem:
@@ -453,6 +470,9 @@ def start_and_sensitivities(problem, theta0, bounds, k_known=False):
     norms = np.linalg.norm(J, axis=0)
     seen = norms > 1e-9 * max(float(norms.max()), np.finfo(float).tiny)
     chi = np.sum(r[5:] ** 2, axis=1)
+    chi[~np.isfinite(chi)] = np.inf  # never pick a non-finite start (argmin picks NaN first)
+    if not (np.all(np.isfinite(r[:5])) and np.isfinite(chi).any()):
+        raise StructureError("the residuals at the start values are not finite: no fit")
     return sets[5 + int(np.argmin(chi))], norms, seen
 
 
@@ -493,6 +513,9 @@ def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
 
     x = np.clip(np.log(base[idx]), lo, hi)
     r, J = (a[0] for a in evaluate(x[None]))
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+        raise StructureError("the residuals or their Jacobian at the fit's start are not "
+                             "finite: no fit")
     chi, lam, calls, success = float(r @ r), 1e-3, 1, False
     while calls < max_iter:
         H, g = J.T @ J, J.T @ r
@@ -506,7 +529,7 @@ def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
         rt, Jt = evaluate(xs)
         calls += 1
         ct = np.sum(rt**2, axis=1)
-        ct[~np.isfinite(ct)] = np.inf
+        ct[~(np.isfinite(ct) & np.all(np.isfinite(Jt), axis=(1, 2)))] = np.inf  # rejected
         best = int(np.argmin(ct))
         if ct[best] < chi:
             x, r, J, chi = xs[best], rt[best], Jt[best], float(ct[best])
@@ -869,11 +892,15 @@ def synthetic_qrm_recordings(theta, masses_kg, rng, t_window_s=(-0.2, 1.0), dt_s
     D, R, k, F = (float(x) for x in theta)
     mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
     geo = Geometry(l_SE0_m=L_SE0_M)
+    # convergence_tol=None: no convergence stop (a stopped lane's samples are NaN; the former
+    # 1e-12 stopped the light 0.2 kg lane of example_model_qrm at 0.778 s, issue 22)
     res = simulate_qrm(mus, geo, Solver(solver_tol, solver_tol), np.asarray(masses_kg, float),
-                       t_release_s, dt_s, [], convergence_tol=1e-12, t_max_s=t_window_s[1],
+                       t_release_s, dt_s, [], convergence_tol=None, t_max_s=t_window_s[1],
                        dt_pre_s=dt_s)
     t = res.samples_t
     keep = (t >= t_window_s[0] - 1e-9) & (t <= t_window_s[1] + 1e-9)
+    _raise_non_finite(res.samples_y[:, keep], np.atleast_2d(theta), np.asarray(masses_kg, float),
+                      t[keep])
     out = {}
     for i, m in enumerate(masses_kg):
         y = res.samples_y[i, keep]
@@ -900,8 +927,10 @@ def synthetic_fv_trajectories(theta, masses_kg, rng, t_end_s=0.3, dt_s=1e-3,
     mus = Muscle("synthetic", F_max_N=F, R_PDE=R, D_PDE_max_N_s_m=D, k_SE_N_m=k)
     res = simulate_qrm(mus, Geometry(), Solver(solver_tol, solver_tol),
                        np.asarray(masses_kg, float), t_release_s, dt_s, [],
-                       convergence_tol=1e-12, t_max_s=t_end_s, dt_pre_s=0.01)
+                       convergence_tol=None, t_max_s=t_end_s, dt_pre_s=0.01)
     post = res.samples_t >= 0
+    _raise_non_finite(res.samples_y[:, post], np.atleast_2d(theta),
+                      np.asarray(masses_kg, float), res.samples_t[post])
     out = {}
     for i, m in enumerate(masses_kg):
         y = res.samples_y[i, post]

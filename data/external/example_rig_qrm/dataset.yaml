@@ -3,9 +3,9 @@
 description: QR_M quick releases on the project's emulated hardware rig (paper Sect. 2.4), rat gastrocnemius
   parameters; one run per mass
 source: made by workflow/scripts/make_example_dataset.py (rig.qrm_sweep, seed 20120211, config/config.yaml
-  hw.rig of commit df39e30, the first-pass rig, before the second-pass mechanisms of docs/calibration.md)
+  hw.rig)
 kind: recordings
-F_max_N: 10.73
+F_max_N: 13.18
 k_SE_N_m: 2401.0
 delimiter: ','
 columns: {time_s: time, y1_m: motor_encoder, y2_m: linear_encoder, force_N: load_cell}
