@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
@@ -274,17 +275,59 @@ def _short_dataset(root, n_after):
     return S.write_recordings_dataset(root / "short", rec, 20.0, "too short", "test")
 
 
-def test_too_short_recordings_are_refused_at_parse_time(tmp_path):
+def test_too_short_recordings_are_named_by_dataset_problems(tmp_path):
     _short_dataset(tmp_path / "data" / "external", 12)
     ds = load_all(tmp_path / "data" / "external")["short"]
-    with pytest.raises(ExternalDataError, match=r"dataset 'short', file 'qrm_0500g.csv': 12 "
-                                                r"samples after the release"):
+    assert S.dataset_problems(ds) == ["run 'qrm_0500g.csv' has 12 samples after the release "
+                                      "(time_s >= 0); the structure fit needs 20 per run"]
+    with pytest.raises(ExternalDataError, match=r"dataset 'short': run 'qrm_0500g.csv' has 12"):
         S.check_dataset(ds)
+
+
+def _piglet_like(root):
+    """Like the third-party dataset of issue 22 (Kleinbach et al.'s piglet model): six masses,
+    time-less (v, F) trajectories, one run with only 15 samples. Made with the library's
+    synthetic helper (a 20 N muscle)."""
+    masses = [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
+    traj = S.synthetic_fv_trajectories(_theta(20.0, 5.0, 0.06, 3000.0), masses,
+                                       np.random.default_rng(5), t_end_s=0.2, dt_s=0.002)
+    folder = root / "piglet_like"
+    folder.mkdir(parents=True)
+    runs = []
+    for m, d in zip(masses, traj.values()):
+        if m == 0.6:
+            d = d.iloc[:15]
+        name = f"fv_{round(m * 1000):04d}g.csv"
+        d.to_csv(folder / name, index=False, float_format="%.6g")
+        runs.append({"file": name, "mass_kg": m})
+    (folder / "dataset.yaml").write_text(yaml.safe_dump({
+        "description": "piglet-like: time-less QR_M trajectories, one run short",
+        "source": "tests/test_structure.py", "kind": "fv_trajectories", "F_max_N": 20.0,
+        "velocity_sign": "shortening_negative", "delimiter": ",",
+        "columns": {"velocity_m_s": "velocity_m_s", "force_N": "force_N"}, "runs": runs}))
+    return folder
+
+
+def test_a_dataset_the_structure_fit_cannot_use_is_analysed_with_its_structure_flagged(tmp_path):
+    """Issue 22: the workflow parses, points and fits are made for all six runs, and
+    structure.parquet has one flagged row per quantity (no number, trusted false) whose
+    reason names the short run and the bound; structure.png says so."""
     wd = make_workdir(tmp_path / "wd")
-    shutil.copytree(tmp_path / "data", wd / "data")
-    r = snakemake(wd, "-n", "-j1", check=False)
-    assert r.returncode != 0
-    assert "dataset 'short', file 'qrm_0500g.csv': 12 samples" in r.stdout + r.stderr
+    _piglet_like(wd / "data" / "external")
+    out = "results/external/piglet_like"
+    snakemake(wd, "-j2", f"{out}/fits.parquet", f"{out}/structure.parquet",
+              f"{out}/structure.png", timeout=600)
+    pts = pd.read_parquet(wd / out / "points.parquet")
+    assert sorted(set(pts["mass_kg"])) == [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
+    fits = pd.read_parquet(wd / out / "fits.parquet")
+    assert len(fits) >= 1 and np.all(np.isfinite(fits["D_PDE_max_N_s_m"]))
+    st = pd.read_parquet(wd / out / "structure.parquet")
+    assert list(st["parameter"]) == list(S.QUANTITIES)
+    assert not st["trusted"].any() and not st["determined"].any()
+    assert st["estimate"].isna().all() and (st["n_points"] == 0).all()
+    assert set(st["trust_reason"]) == {"structure fit not done: run 'fv_0600g.csv' has 15 "
+                                       "samples; the structure fit needs 20 per run"}
+    assert (wd / out / "structure.png").stat().st_size > 0
 
 
 def test_structure_free_f_max_must_be_a_boolean(tmp_path):

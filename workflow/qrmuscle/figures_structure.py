@@ -197,3 +197,20 @@ def structure_figure(name, out, curves, points, fits, F_max_N, load_name):
     fig.suptitle(f"Structure of {name}: " + "\n".join(textwrap.wrap(head, 150)),
                  fontsize=9, color="k" if out["trusted"] else RED)  # constrained: no gap
     return fig
+
+
+def not_fitted_figure(name, reason):
+    """structure.png of a dataset the structure fit could not use: the reason, in red, in
+    place of the fit (issue 22); its points and fits are in fv.png."""
+    import textwrap
+
+    fig, ax = plt.subplots(figsize=(8.0, 3.0), layout="constrained")
+    ax.set_axis_off()
+    ax.text(0.5, 0.62, f"{name}: structure fit NOT DONE", ha="center", va="center",
+            fontsize=13, color=RED, weight="bold", transform=ax.transAxes)
+    ax.text(0.5, 0.32, "\n".join(textwrap.wrap(reason, 90)), ha="center", va="center",
+            fontsize=9, transform=ax.transAxes)
+    ax.text(0.5, 0.06, "the extracted points and hyperbola fits: fv.png, points.parquet, "
+            "fits.parquet", ha="center", va="center", fontsize=8, color=GREY,
+            transform=ax.transAxes)
+    return fig

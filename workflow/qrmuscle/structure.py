@@ -130,22 +130,51 @@ def _after_release(df):
     return df[df["time_s"] >= 0.0].reset_index(drop=True)
 
 
-def check_dataset(ds) -> None:
-    """Parse-time check that a dataset carries enough data for the structure fit.
-
-    Raises ``external.ExternalDataError`` naming dataset and file."""
-    from .external import ExternalDataError
-
+def dataset_problems(ds) -> list[str]:
+    """Why the structure fit cannot use a dataset (empty: it can): a QR_M run with fewer than
+    MIN_SAMPLES samples after the release.  The dataset's points and fits are made anyway;
+    its structure table is then ``not_fitted_table`` (issue 22: a dataset the structure fit
+    cannot use is not a dataset refused)."""
     if ds.protocol == "qrf":
-        return  # QR_F: one point per run; the run count is checked by external.py
+        return []  # QR_F: one point per run; the run count is checked by external.py
+    out = []
     for r in ds.runs:
         n = int(np.sum(r.data["time_s"] >= 0)) if "time_s" in r.data else len(r.data)
         if n < MIN_SAMPLES:
-            where = "after the release (time_s >= 0)" if "time_s" in r.data else ""
-            raise ExternalDataError(
-                f"dataset '{ds.name}', file '{r.file}': {n} samples {where}; the structure fit "
-                f"(results/external/{ds.name}/structure.parquet) needs at least {MIN_SAMPLES} "
-                "per run".replace("  ", " "), ds.name, r.file)
+            where = " after the release (time_s >= 0)" if "time_s" in r.data else ""
+            out.append(f"run '{r.file}' has {n} samples{where}; the structure fit needs "
+                       f"{MIN_SAMPLES} per run")
+    return out
+
+
+def check_dataset(ds) -> None:
+    """Raise ``external.ExternalDataError`` naming dataset and file when the structure fit
+    cannot use the dataset (``dataset_problems``)."""
+    from .external import ExternalDataError
+
+    problems = dataset_problems(ds)
+    if problems:
+        raise ExternalDataError(f"dataset '{ds.name}': " + "; ".join(problems), ds.name,
+                                ds.runs[0].file)
+
+
+NOT_FITTED = "structure fit not done: "  # trust_reason of a dataset the fit cannot use
+
+
+def not_fitted_table(reason) -> pd.DataFrame:
+    """The structure table of a dataset the fit could not use, with the columns of
+    ``analyse``'s: one row per quantity, no number claimed (NaN), ``determined`` and
+    ``trusted`` false, ``n_points`` 0, and ``trust_reason`` = NOT_FITTED + the reason (a
+    flagged row, as a study point that did not converge; issue 22)."""
+    nan = np.nan
+    rows = [{"parameter": q, "estimate": nan, "stderr": nan, "ci_low": nan, "ci_high": nan,
+             "determined": False, "trusted": False, "undetermined_reason": NOT_FITTED + reason,
+             "sensitivity": nan, "fit_value": nan, "redchi": nan,
+             "residual_rms_weighted": nan, "noise_correlation_factor": nan,
+             "residual_rms": nan, "r_squared": nan, "n_points": 0, "n_free": 0, "dof": 0,
+             "at_bound": "", "trust_reason": NOT_FITTED + reason, "ci_method": "none",
+             "observables": ""} for q in QUANTITIES]
+    return pd.DataFrame(rows)
 
 
 def observations(ds, points=None) -> list:

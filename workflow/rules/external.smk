@@ -4,12 +4,11 @@
 # dataset, file, column and row, before any job runs.
 
 from qrmuscle import external as _external  # noqa: E402
-from qrmuscle import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
+# data the structure fit cannot use (structure.dataset_problems) are not refused: their
+# points and fits are made, their structure.parquet rows are flagged with the reason
 EXTERNAL_STRUCTURE = [n for n in sorted(EXTERNAL) if EXTERNAL[n].structure]
-for _n in EXTERNAL_STRUCTURE:  # data too short for the structure fit: refused here too
-    _structure.check_dataset(EXTERNAL[_n])
 EXTERNAL_KAPPA = [n for n in sorted(EXTERNAL) if EXTERNAL[n].has_kappa]
 EXTERNAL_PLAIN = [n for n in sorted(EXTERNAL) if not EXTERNAL[n].has_kappa]
 EXTERNAL_PARAMS = dict(
