@@ -8,14 +8,14 @@ import re
 import pytest
 
 from pipeline_helpers import REPO, default_config
-from qrmuscle.config import (
+from qrmuscle.checks.config import (
     ConfigError,
     check_config,
     manifold_masses,
     muscle_force_min_N,
     muscle_masses,
 )
-from qrmuscle.readme_numbers import rig_sizing_numbers
+from qrmuscle.report.readme_numbers import rig_sizing_numbers
 
 M = "rat_gastrocnemius"
 
@@ -72,7 +72,7 @@ def test_config_readme_key_table_numbers_are_the_config():
 
 def test_beyond_results_config_values_are_the_config():
     """The config values docs/beyond.md's results section quotes beside the rendered numbers."""
-    from qrmuscle.config import muscle_pde_parameters
+    from qrmuscle.checks.config import muscle_pde_parameters
 
     cfg = default_config()
     idf, des = cfg["beyond"]["identifiability"], cfg["beyond"]["design"]

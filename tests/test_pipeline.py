@@ -208,7 +208,7 @@ def _numbers(text: str) -> list[str]:
 def test_report_text_numbers_are_the_config_and_artefacts(finished):
     """The report's front page and captions print only numbers of the resolved config that
     the artefacts confirm (the front page once said "0 simulated masses" from a removed key)."""
-    from qrmuscle import structure
+    from qrmuscle.analysis import structure
 
     wd, _ = finished
     out = wd / "report.html"

@@ -170,7 +170,7 @@ def test_readme_figure_is_the_default_runs_fig7(default_run):
 def test_docs_run_numbers_are_the_artefacts(default_run):
     """docs/muscle_zoo.md's rig counts and docs/calibration.md's frictionless-rig sentence,
     rendered from the fresh run's artefacts."""
-    from qrmuscle.readme_numbers import frictionless_rig_numbers, rig_saturation_numbers
+    from qrmuscle.report.readme_numbers import frictionless_rig_numbers, rig_saturation_numbers
 
     zoo = " ".join((REPO / "docs" / "muscle_zoo.md").read_text().split())
     for name, text in rig_saturation_numbers(default_run).items():

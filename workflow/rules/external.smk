@@ -4,13 +4,12 @@
 # dataset, file, column and row, before any job runs.
 
 from qrmuscle.data import external as _external  # noqa: E402
-from qrmuscle.analysis import structure as _structure  # noqa: E402
 
 EXTERNAL = _external.load_all()
 _QR = [n for n in sorted(EXTERNAL) if EXTERNAL[n].kind != "lever"]  # lever: lever.smk
+# data the structure fit cannot use (structure.dataset_problems) are not refused: their
+# points and fits are made, their structure.parquet rows are flagged with the reason
 EXTERNAL_STRUCTURE = [n for n in _QR if EXTERNAL[n].structure]
-for _n in EXTERNAL_STRUCTURE:  # data too short for the structure fit: refused here too
-    _structure.check_dataset(EXTERNAL[_n])
 EXTERNAL_KAPPA = [n for n in _QR if EXTERNAL[n].has_kappa]
 EXTERNAL_PLAIN = [n for n in _QR if not EXTERNAL[n].has_kappa]
 EXTERNAL_PARAMS = dict(

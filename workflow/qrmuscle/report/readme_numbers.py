@@ -111,8 +111,8 @@ def rig_sizing_numbers(config, muscle="rat_gastrocnemius") -> dict[str, str]:
     controller's discrete damping number D_PDE,max dt / (J / r^2), the fastest plant mode's
     omega h at the configured RK4 substeps, and the controller loop's spectral radius on the
     muscle's own SE and on a 1e6 N/m one (the emulator's stability test, tests/test_config.py)."""
-    from .config import muscle_masses, muscle_pde_parameters, rig_values
-    from .rig import Rig, controller_loop_radius, plant_fastest_rad_s
+    from ..checks.config import muscle_masses, muscle_pde_parameters, rig_values
+    from ..rig.emulator import Rig, controller_loop_radius, plant_fastest_rad_s
 
     rig = Rig.from_config(rig_values(config["hw"]["rig"]))
     R, D = muscle_pde_parameters(config, muscle)
@@ -123,7 +123,7 @@ def rig_sizing_numbers(config, muscle="rat_gastrocnemius") -> dict[str, str]:
     def radius(k_se):
         return max(controller_loop_radius(rig, k_se, d) for d in (R * D, D))
 
-    from .rig import PAPER_F_MAX_N, PAPER_K_SE_N_m, paper_D_PDE_max_N_s_m
+    from ..rig.emulator import PAPER_F_MAX_N, PAPER_K_SE_N_m, paper_D_PDE_max_N_s_m
 
     return {
         "reference": (f"s = F_max/{PAPER_F_MAX_N:g} N, σ = k_SE/{PAPER_K_SE_N_m:g} N/m, "
