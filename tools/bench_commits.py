@@ -68,7 +68,8 @@ def rule_seconds(results: Path, column: str) -> tuple[dict, int]:
         with f.open() as fh:
             rows = list(csv.DictReader(fh, delimiter="\t"))
         if not rows or column not in rows[0]:
-            raise SystemExit(f"{f}: no column {column!r} (columns: {list(rows[0]) if rows else []})")
+            have = list(rows[0]) if rows else []
+            raise SystemExit(f"{f}: no column {column!r} (columns: {have})")
         per[rule] += sum(float(r[column]) for r in rows)
         n += 1
     if not n:
@@ -117,6 +118,13 @@ def run_default(clone: Path, python: str, jobs: int, log: Path) -> dict:
         raise SystemExit(f"snakemake failed in {clone} (exit {rc}); log {log}:\n{tail}")
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     return {"wall_s": wall, "tree_cpu_s": cpu, "load": (load0, os.getloadavg()[0])}
+
+
+def _short(subject: str, width: int = 60) -> str:
+    """A commit subject cut at a word boundary."""
+    if len(subject) <= width:
+        return subject
+    return subject[:width].rsplit(" ", 1)[0] + " …"
 
 
 def fmt(x: float) -> str:
@@ -192,14 +200,14 @@ def main(argv=None) -> int:
     per = {lab: {k: mean(lab, lambda x, k=k: x[0].get(k, 0.0)) for k in names} for lab in runs}
     names.sort(key=lambda k: -per["old"][k])
     short = {k: v[:7] for k, v in commits.items()}
-    subject = {k: git("log", "-1", "--format=%s", v)[:70] for k, v in commits.items()}
+    subject = {k: _short(git("log", "-1", "--format=%s", v)) for k, v in commits.items()}
     col = "CPU s" if a.column == "cpu_time" else "job wall s"
     lines = [
         f"old = `{short['old']}` ({subject['old']}), new = `{short['new']}` ({subject['new']}); "
         f"`snakemake -j{a.jobs}` from a fresh clone each, {a.repeats} repeat(s) in alternating "
         f"order, mean per commit; {os.cpu_count()} CPUs; "
         + ("environment: " + ("a fresh venv per clone" if a.fresh_venv else
-                              f"one shared venv, PYTHONPATH=<clone>/workflow") + "; ")
+                              "one shared venv, PYTHONPATH=<clone>/workflow") + "; ")
         + ("lever datasets removed: " + (", ".join(sorted(set(removed.get("old", []))
                                                           | set(removed.get("new", []))))
                                           or "none present") if a.exclude_lever

@@ -27,7 +27,9 @@ imperfections arise for the reasons the paper names.
   integrated exactly (their inputs are held constant over a period).  Coulomb friction is applied
   after each substep as a velocity-level impulse bounded by F_c * h (the time-stepping scheme of
   Moreau / Stewart-Trinkle): a node whose speed it can cancel sticks, so static friction holds
-  a node instead of letting it creep.  Everything is vectorised across runs.
+  a node instead of letting it creep.  Everything is vectorised across runs; the time loop
+  itself runs compiled (``rig_kernel``, numba, one loop per run), making the same bits as the
+  NumPy loop here (``emulate(..., compiled=False)``, kept as its reference).
 
 Per-run variation comes only from a seeded numpy Generator: sensor noise, friction scatter and
 the magnet's release jitter.
