@@ -249,7 +249,8 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
            "at_bound": dict(zip(names, at_bound)), "chisqr": chi, "redchi": redchi,
            "dof": dof, "n_obs": n, "success": res["success"], "n_eval": res["n_eval"],
            "sigma_N": sigma, "rss_N2": rss, "correlation_factor": infl, "aic": n * math.log(rss / n) + 2 * k,
-           "options": options, "runs": runs, "n_calls": prob.n_calls}
+           "options": options, "runs": runs, "n_calls": prob.n_calls,
+           "sensitivity": np.linalg.norm(J, axis=0)}
     out["k_SE_at_Fmax_N_m"] = est["k_SE_at_Fmax_N_m"]
     return out
 
@@ -334,14 +335,14 @@ def structure_table(fit, ds, reasons_extra=()):
         est = fit["estimate"][n]
         lo, hi, how = fit["ci"][n]
         se = est * fit["se_ln"][j]
-        determined = bool(np.isfinite(se) and se < 0.5 * est)
+        determined = bool(np.isfinite(se) and se < 0.5 * est and fit["sensitivity"][j] > 0)
         ok, why = trusted_fit, list(reasons)
         if fit["at_bound"][n]:
             ok = False
             why.append(f"at its bound (start x/{BOUND_FACTORS.get(n, BOUND_FACTOR):g})")
         if not determined:
             ok = False
-            why.append("not determined by the data (standard error > 50 %)")
+            why.append("not determined by the data (no sensitivity, or standard error > 50 %)")
         rows.append({"parameter": n, "estimate": est, "stderr": se, "ci_low": lo,
                      "ci_high": hi, "ci_method": how, "determined": determined,
                      "trusted": bool(ok), "reason": "; ".join(why)})

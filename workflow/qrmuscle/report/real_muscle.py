@@ -1,0 +1,56 @@
+"""docs/real_muscle.md's tables, rendered from the lever datasets' artefacts
+(``python -m qrmuscle.report.real_muscle results/external > docs/real_muscle_tables.md``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+NAMES = {"F_max_N": "F_max (N)", "hill_A_N": "Hill A (N)", "hill_B_m_s": "Hill B (m/s)",
+         "k_SE_at_Fmax_N_m": "k_SE at F_max (N/m)"}
+
+
+def _g(x, d=4):
+    return "" if pd.isna(x) else f"{x:.{d}g}"
+
+
+def tables(root) -> str:
+    out = []
+    for folder in sorted(Path(root).glob("*/comparison.parquet")):
+        name = folder.parent.name
+        comp = pd.read_parquet(folder)
+        summ = pd.read_parquet(folder.parent / "prediction_summary.parquet")
+        kap = pd.read_parquet(folder.parent / "kappa_steps.parquet")
+        refs = [c for c in comp.columns if c not in (
+            "parameter", "structure", "ci_low", "ci_high", "structure_trusted", "classic")
+            and not c.endswith("error_pct") and c != "truth_inside_ci"]
+        out.append(f"### {name}\n")
+        head = ["quantity", "structure (95 % CI)", "trusted", "classic"] + refs
+        out.append("| " + " | ".join(head) + " |")
+        out.append("| " + " | ".join("---" for _ in head) + " |")
+        for _, r in comp.iterrows():
+            cells = [NAMES[r["parameter"]], f"{_g(r['structure'], 6)} ({_g(r['ci_low'], 6)}"
+                     f"..{_g(r['ci_high'], 6)})", "yes" if r["structure_trusted"] else "no",
+                     _g(r["classic"], 5)] + [_g(r[c], 5) for c in refs]
+            out.append("| " + " | ".join(cells) + " |")
+        if "structure_error_pct" in comp:
+            out.append("\nError against the truth (%): " + "; ".join(
+                f"{NAMES[r['parameter']]}: structure {r['structure_error_pct']:+.4f} "
+                f"(truth inside the CI: {'yes' if r['truth_inside_ci'] else 'no'}), classic "
+                f"{r['classic_error_pct']:+.1f}" for _, r in comp.iterrows()) + ".")
+        out.append(f"\nkappa_v of the quick releases' steps (SE share of the step, from the "
+                   f"structure): {kap['kappa_v'].min():.3f} to {kap['kappa_v'].max():.3f}.\n")
+        out.append("| source | protocol | fitted | RMSE % of F_max (mean +- SD) | n | published |")
+        out.append("| --- | --- | --- | --- | --- | --- |")
+        for _, r in summ.iterrows():
+            out.append(f"| {r['source']} | {r['protocol']} | {'yes' if r['fitted'] else 'no'} | "
+                       f"{r['mean']:.2f} +- {r['sd']:.2f} | {r['n']} | "
+                       f"{_g(r['published_mean'], 3)} |")
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(tables(sys.argv[1] if len(sys.argv) > 1 else "results/external"))
