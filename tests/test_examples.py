@@ -18,14 +18,17 @@ SHIPPED = REPO / "data" / "external"
 
 
 def test_make_example_dataset_reproduces_every_shipped_file(tmp_path):
-    """Run the script into a temporary folder: the same files, the same bytes."""
+    """Run the script into a temporary folder: the same files, the same bytes (every
+    synthetic example; the copies of published data, each with its LICENSE, are not made)."""
     out = tmp_path / "external"
     subprocess.run([sys.executable, str(REPO / "workflow" / "scripts" /
                                          "make_example_dataset.py"), "--out", str(out)],
                    check=True, capture_output=True, text=True, timeout=300,
                    env={"PYTHONPATH": str(REPO / "workflow"), "PATH": "/usr/bin:/bin"})
     made = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
-    shipped = sorted(p.relative_to(SHIPPED) for p in SHIPPED.rglob("*") if p.is_file())
+    published = {p.parent for p in SHIPPED.glob("*/LICENSE")}  # copies of published data
+    shipped = sorted(p.relative_to(SHIPPED) for p in SHIPPED.rglob("*")
+                     if p.is_file() and p.parent not in published)
     assert made == shipped
     differ = [str(p) for p in made if (out / p).read_bytes() != (SHIPPED / p).read_bytes()]
     assert not differ, f"re-made files differ from the shipped ones: {differ}"

@@ -229,7 +229,11 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
     dof = n - k
     redchi = chi / dof if dof > 0 else float("nan")
     infl = correlation_factor(res["r"], runs.slices)
-    scale = redchi * infl  # chi^2 scaled by the reduced chi^2 and the residuals' correlation
+    # chi^2 scaled by the reduced chi^2 where the residual exceeds the force noise (the Birge
+    # ratio: a model misfit widens the intervals), never below the noise: a residual under
+    # the data's resolution (noise_sd's floor, 1e-5 of the force range) gives no narrower
+    # interval than that resolution supports; times the residuals' correlation
+    scale = max(redchi, 1.0) * infl
     cov = None
     if np.all(np.isfinite(J)):
         cov = np.linalg.pinv(J.T @ J) * scale
