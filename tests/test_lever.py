@@ -1,0 +1,342 @@
+"""Lever datasets (issues 19, 20; SPEC section 7): the element laws' limits, the compiled lever
+kernel against a tight-tolerance reference, parse-time refusals of bad lever input, the
+known-answer dataset (GMs1) within 1 % of its truth with the truth inside the intervals, the
+classic stiffness's bias explained by kappa_v, fit: false runs changing nothing, and the peer's
+published parameter sets predicted on the peer's windows giving the peer's published errors."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from scipy.integrate import solve_ivp
+
+from qrmuscle.analysis import lever as lf
+from qrmuscle.data.external import ExternalDataError, load_dataset
+from qrmuscle.protocols import lever as lm
+
+REPO = Path(__file__).resolve().parents[1]
+GMS1 = REPO / "data" / "external" / "reuvers2025_GMs1"
+GME1 = REPO / "data" / "external" / "reuvers2025_GMe1"
+PEER = lf.PEER_MODEL
+
+
+def _truth():
+    meta = yaml.safe_load((GMS1 / "dataset.yaml").read_text())
+    ref = next(e for e in meta["reference"] if e["source"] == "true parameters")
+    return lf.peer_theta(ref["parameters"])
+
+
+# --- element laws ------------------------------------------------------------------------------
+
+
+def test_quadratic_se_at_small_strain_has_the_linear_laws_local_stiffness():
+    """F = k (l - l0)^2 near a strain e behaves as a linear spring of stiffness 2 sqrt(k F):
+    the force increment over a step d << e is k_local d to first order (error d / (2 e))."""
+    k_q, l0 = 4.22e6, 0.0283
+    for e in (1e-5, 1e-4, 1.8e-3):
+        F = lm.se_force_N(l0 + e, k_q, l0, True)
+        k_loc = lm.se_stiffness_N_m(F, k_q, True)
+        d = 1e-4 * e
+        dF = lm.se_force_N(l0 + e + d, k_q, l0, True) - F
+        assert dF == pytest.approx(k_loc * d, rel=1e-4)
+        lin = lm.se_k_from_stiffness(k_loc, F, False)
+        assert lin == k_loc  # the linear law's k is its stiffness
+        assert lm.se_k_from_stiffness(k_loc, F, True) == pytest.approx(k_q, rel=1e-12)
+        assert lm.se_length_m(F, k_q, l0, True) == pytest.approx(l0 + e, rel=1e-12)
+    assert lm.se_force_N(l0 - 1e-4, k_q, l0, True) == 0.0  # slack
+
+
+def test_force_length_is_one_at_the_optimum_and_smooth_at_its_tails():
+    l_opt, w = 0.0132, 0.5
+    assert lm.force_length(l_opt, l_opt, w, True) == 1.0
+    assert lm.force_length(0.7 * l_opt, l_opt, w, False) == 1.0  # 'none': the paper's
+    x_p = math.sqrt(0.9 * w * w)
+    for lam in (1 - x_p, 1 + x_p):  # value and slope continuous where the tails begin
+        h = 1e-7
+        lo = lm.force_length((lam - h) * l_opt, l_opt, w, True)
+        hi = lm.force_length((lam + h) * l_opt, l_opt, w, True)
+        at = lm.force_length(lam * l_opt, l_opt, w, True)
+        assert at == pytest.approx(0.1, rel=1e-9)
+        assert hi - at == pytest.approx(at - lo, rel=1e-4)
+    assert lm.force_length(0.2 * l_opt, l_opt, w, True) > 0.0  # tails never reach 0
+
+
+def test_paper_damper_is_the_hill_hyperbola_and_hill_eccentric_branch_joins_it():
+    """q = 1, f_l = 1: v = -B (F_max - F) / (F + A) (Eq. 7, kappa_v = 0) for F < F_max; the
+    Hill eccentric branch starts at v = 0 with 1/slopfac of the concentric slope."""
+    F_max, A, B = 13.39, 2.678, 0.04158
+    for F in (0.0, 3.0, 9.0, 13.0):
+        v = lm.ce_velocity_m_s(F, 1.0, 1.0, 1.0, F_max, A, B, False, False)
+        assert v == pytest.approx(-B * (F_max - F) / (F + A), rel=1e-14)
+    F0, h = F_max, 1e-6
+    v_con = lm.ce_velocity_m_s(F0 - h, 1.0, 1.0, 1.0, F_max, A, B, False, True)
+    v_ecc = lm.ce_velocity_m_s(F0 + h, 1.0, 1.0, 1.0, F_max, A, B, False, True)
+    assert lm.ce_velocity_m_s(F0, 1.0, 1.0, 1.0, F_max, A, B, False, True) == 0.0
+    assert (v_ecc / h) == pytest.approx(-(v_con / h) / lm.SLOPFAC, rel=1e-4)
+    # the paper's damper continued: v -> B as the force grows without bound
+    assert lm.ce_velocity_m_s(1e9, 1.0, 1.0, 1.0, F_max, A, B, False, False) == pytest.approx(
+        B, rel=1e-6)
+
+
+def test_isometric_equilibrium_balances_the_forces():
+    th = _truth()
+    P = lf.kernel_params(th, PEER)
+    codes = PEER.codes()
+    for L, g in ((0.043, lm.GAMMA_0), (0.046, 1.0), (0.040, 0.3)):
+        lce = lm.equilibrium_l_CE_m(L, g, P, codes)
+        F_SE = lm.se_force_N(L - lce, P[3], P[4], True)
+        F_rest = lm.pe_force_N(lce, P[7], P[8], True) + lm.active_state(g, lce, P[5], True) * \
+            lm.force_length(lce, P[5], P[6], True) * P[0]
+        assert F_SE == pytest.approx(F_rest, abs=1e-9 * P[0])
+
+
+# --- the kernel against a tight reference --------------------------------------------------------
+
+
+def _reference(P, options, t, L, u, lce0, g0):
+    """SciPy's DOP853 at rtol 1e-11 on the same inputs (L linear between samples, u held),
+    restarted at every sample (the input's kinks)."""
+    codes = options.codes()
+    y = np.array([lce0, g0])
+    F = [lm.se_force_N(L[0] - y[0], P[3], P[4], codes[0] == 1)]
+    for i in range(t.size - 1):
+        h = t[i + 1] - t[i]
+
+        def rhs(s, z, i=i, h=h):
+            La = L[i] + (L[i + 1] - L[i]) * (s - t[i]) / h
+            out = np.empty(2)
+            lm._derivs(z[0], z[1], La, u[i], P, codes, out)
+            return out
+
+        y = solve_ivp(rhs, (t[i], t[i + 1]), y, method="DOP853", rtol=1e-11,
+                      atol=1e-14).y[:, -1]
+        F.append(lm.se_force_N(L[i + 1] - y[0], P[3], P[4], codes[0] == 1))
+    return np.array(F)
+
+
+@pytest.mark.parametrize("options", [PEER, lm.Options()], ids=["peer_model", "paper_default"])
+def test_kernel_matches_a_tight_tolerance_reference(options):
+    """A quick release of the rat (0.2 mm in 10 ms during a tetanus) and a stretch-shortening
+    sinusoid of a mouse-sized muscle (F_max 0.4 N): the compiled RK4 (two steps per 2 kHz
+    sample) within 2e-5 of F_max of DOP853 at rtol 1e-11 over the run."""
+    th = _truth()
+    dt = 5e-4
+    t = np.arange(0.0, 0.2, dt)
+    cases = []
+    L = np.where(t < 0.12, 0.0458, 0.0458 - 2e-4 * np.clip((t - 0.12) / 0.01, 0, 1))
+    cases.append((th, L, (t >= 0.02).astype(float)))
+    mouse = dict(th, F_max_N=0.4, hill_A_N=0.1, hill_B_m_s=0.06, k_SE_at_Fmax_N_m=400.0,
+                 l_SE0_m=0.004, l_CE_opt_m=0.006, k_PE_N_m2=2e3, l_PE0_m=0.0065)
+    Lm = 0.0103 + 4e-4 * np.sin(2 * np.pi * 8 * t)
+    cases.append((mouse, Lm, ((t > 0.03) & (t < 0.15)).astype(float)))
+    for theta, L, u in cases:
+        P = lf.kernel_params(theta, options)
+        inp = lm.Inputs.from_runs([L], [u], [dt])
+        F, lce = lm.simulate(P[None], options, inp, 0, 0, t.size - 1, substeps=lf.SUBSTEPS)
+        ref = _reference(P, options, t, L, u, lce[0, 0], lm.GAMMA_0)
+        err = np.max(np.abs(F[0] - ref))
+        assert err < 2e-5 * theta["F_max_N"], err
+
+
+def test_the_kernel_reproduces_the_peers_simulated_trials_with_the_truth():
+    """GMs1 was made by the peer's Radau (rtol 1e-6) with the truth: our independent kernel
+    with the same model gives its force within 5e-4 N everywhere (3e-5 of F_max)."""
+    ds = load_dataset(GMS1)
+    inp = lm.Inputs.from_runs([r.L_m for r in ds.runs], [r.u() for r in ds.runs],
+                              [r.dt_s for r in ds.runs])
+    R = len(ds.runs)
+    P = np.repeat(lf.kernel_params(_truth(), PEER)[None], R, axis=0)
+    F, _ = lm.simulate(P, PEER, inp, np.arange(R), 0, inp.n - 1, substeps=lf.SUBSTEPS)
+    for j, r in enumerate(ds.runs):  # the whole trial, from its first sample
+        assert np.max(np.abs(F[j, : r.t_s.size] - r.F_N)) < 5e-4, r.file
+
+
+# --- parse-time refusals ---------------------------------------------------------------------
+
+
+def _copy_dataset(tmp_path, files=("GMs1_QR01_OR.csv.gz", "GMs1_SR01_OR.csv.gz"), edit=None,
+                  meta_edit=None, protocols=None):
+    folder = tmp_path / "lever_bad"
+    folder.mkdir(parents=True)
+    meta = yaml.safe_load((GMS1 / "dataset.yaml").read_text())
+    runs = []
+    for f in files:
+        shutil.copy(GMS1 / f, folder / f)
+        prot = (protocols or {}).get(f) or next(r["protocol"] for r in meta["runs"]
+                                                if r["file"] == f)
+        runs.append({"file": f, "protocol": prot})
+    meta["runs"] = runs
+    if meta_edit:
+        meta_edit(meta)
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    if edit:
+        f, fn = edit
+        df = pd.read_csv(folder / f)
+        df = fn(df)
+        with gzip.open(folder / f, "wt") as fh:
+            df.to_csv(fh, index=False)
+    return folder
+
+
+def _nan_force(df):
+    df.loc[700, "Fsee [N]"] = np.nan
+    return df
+
+
+def _time_back(df):
+    df.loc[300, "time [s]"] = df.loc[299, "time [s]"]
+    return df
+
+
+def _no_stim(df):
+    df["STIM [ ]"] = 0.0
+    return df
+
+
+def _saturate(df):
+    top = df["Fsee [N]"].quantile(0.9)
+    df["Fsee [N]"] = df["Fsee [N]"].clip(upper=top)
+    return df
+
+
+def _short(df):
+    return df.iloc[:700]
+
+
+QR, SR = "GMs1_QR01_OR.csv.gz", "GMs1_SR01_OR.csv.gz"
+BAD = {
+    "missing column": (dict(meta_edit=lambda m: m["columns"].update(force_N="F [N]")),
+                       [QR, "'F [N]' (force_N)", "missing"]),
+    "NaN": (dict(edit=(QR, _nan_force)), [QR, "(force_N)", "row 701", "not a finite number"]),
+    "time not increasing": (dict(edit=(QR, _time_back)), [QR, "row 301", "strictly increasing"]),
+    "no stimulation": (dict(edit=(QR, _no_stim)), [QR, "no stimulation found",
+                                                   "stim_threshold = 0.5"]),
+    "saturated": (dict(edit=(QR, _saturate)), [QR, "force saturated", "consecutive samples"]),
+    "too short": (dict(edit=(QR, _short)), [QR, "before its protocol quick_release's window"]),
+    "step labelled ramp": (dict(protocols={QR: "step_ramp"}, files=(QR, SR, "GMs1_QR02_OR.csv.gz")),
+                           [QR, "protocol step_ramp", "a quick release, not a ramp"]),
+    "ramp labelled step": (dict(protocols={SR: "quick_release"},
+                                files=(QR, SR, "GMs1_SR02_OR.csv.gz")),
+                           [SR, "protocol quick_release", "a ramp, not a step"]),
+    "step labelled isometric": (dict(protocols={QR: "isometric"},
+                                     files=(QR, SR, "GMs1_QR02_OR.csv.gz")),
+                                [QR, "protocol isometric", "shorter than at the stimulation"]),
+    "unknown model choice": (dict(meta_edit=lambda m: m["model"].update(se="cubic")),
+                             ["dataset.yaml", "'model.se'", "'cubic'", "linear, quadratic"]),
+    "no step-ramp fitted": (dict(files=(QR,)), ["dataset.yaml", "'runs'", "step_ramp"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_lever_input_is_refused_at_parse_time_naming_dataset_file_and_place(case,
+                                                                              tmp_path):
+    kw, parts = BAD[case]
+    folder = _copy_dataset(tmp_path, **kw)
+    with pytest.raises(ExternalDataError) as e:
+        load_dataset(folder)
+    msg = str(e.value)
+    assert "dataset 'lever_bad'" in msg
+    for p in parts:
+        assert p in msg, (p, msg)
+
+
+# --- stimulation trains ------------------------------------------------------------------------
+
+
+def test_stimulation_pulse_trains_are_found_as_tetani():
+    """100 Hz pulses of 5 ms in two bursts 0.5 s apart: two trains, each from its first
+    pulse's rising edge to its last pulse's falling edge."""
+    from qrmuscle.data.lever import stim_trains
+
+    t = np.arange(0, 2.0, 5e-4)
+    on = np.zeros(t.size, bool)
+    for start in (0.5, 1.3):
+        for k in range(20):
+            a = start + 0.01 * k
+            on |= (t >= a - 1e-9) & (t < a + 0.005 - 1e-9)
+    trains = stim_trains(t, on)
+    assert len(trains) == 2
+    assert trains[0][0] == pytest.approx(0.5) and trains[0][1] == pytest.approx(0.695)
+    assert trains[1][0] == pytest.approx(1.3) and trains[1][1] == pytest.approx(1.495)
+
+
+# --- the known answer --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gms1():
+    ds = load_dataset(GMS1)
+    return ds, lf.analyse(ds)
+
+
+def test_known_answer_within_one_percent_and_inside_its_intervals(gms1):
+    ds, out = gms1
+    comp = out["comparison"].set_index("parameter")
+    for q in lf.HEADLINE:
+        assert abs(comp.loc[q, "structure_error_pct"]) < 1.0, q
+        assert comp.loc[q, "truth_inside_ci"], q
+        assert comp.loc[q, "structure_trusted"], q
+    assert out["fit"]["success"]
+
+
+def test_classic_stiffness_has_the_traditional_bias_that_kappa_v_explains(gms1):
+    """The traditional stiffness is within 10 % of the peer's traditional estimate; the
+    step-weighted kappa_v of the fitted structure predicts the classic / structure ratio
+    within 2 %."""
+    ds, out = gms1
+    comp = out["comparison"].set_index("parameter")
+    peer_trad = comp.loc["k_SE_at_Fmax_N_m", "Reuvers & Kistemaker 2025, traditional method"]
+    assert comp.loc["k_SE_at_Fmax_N_m", "classic"] == pytest.approx(peer_trad, rel=0.10)
+    assert comp.loc["k_SE_at_Fmax_N_m", "classic_error_pct"] < -15.0  # the bias is there
+    ks = out["kappa_summary"].iloc[0]
+    assert ks["kappa_v_weighted"] == pytest.approx(ks["classic_over_structure"], rel=0.02)
+    assert (out["kappa_steps"]["kappa_v"] < 0.9).all()
+
+
+def _fit(ds):
+    cl, steps, _, _ = lf.classic(ds)
+    return lf.fit_structure(ds, lf.start_values(ds, cl, steps), profiles=False)
+
+
+def test_fit_false_runs_change_nothing_in_the_fit(gms1, tmp_path):
+    """The same dataset with its isometric tetani marked fit: false: the structure estimates
+    of the other runs' fit are those of a dataset without them, bit for bit."""
+    ds, _ = gms1
+    a = _copy_dataset(tmp_path / "a", files=[r.file for r in ds.runs],
+                      meta_edit=lambda m: [r.update(fit=False) for r in m["runs"]
+                                           if "ISOM" in r["file"]])
+    b = _copy_dataset(tmp_path / "b", files=[r.file for r in ds.runs if "ISOM" not in r.file])
+    fa, fb = (_fit(load_dataset(d)) for d in (a, b))
+    for q in lf.FIT_NAMES:
+        if q in fa["estimate"]:
+            assert fa["estimate"][q] == fb["estimate"][q], q
+
+
+def test_the_peers_parameters_on_the_peers_windows_give_its_published_errors():
+    """GMe1 (real): the peer's published parameter sets, predicted by this code on the peer's
+    windows, give the peer's published mean RMSE per protocol (Table S3, one decimal)."""
+    ds = load_dataset(GME1)
+    for e in ds.reference:
+        pred, _, _ = lf.predict(ds, lf.peer_theta(e["parameters"]), PEER, e["source"])
+        for prot, published in e["rmse_pct_Fmax"].items():
+            mean = pred.loc[pred["protocol"] == prot, "rmse_pct_Fmax"].mean()
+            assert round(mean, 1) == pytest.approx(published, abs=0.051), (e["source"], prot)
+
+
+def test_lever_datasets_ship_with_their_licence_and_source_file_names():
+    for folder in (GMS1, GME1):
+        assert "MIT" in (folder / "LICENSE").read_text()
+        meta = yaml.safe_load((folder / "dataset.yaml").read_text())
+        for r in meta["runs"]:
+            assert r["file"].startswith(folder.name.split("_")[-1] + "_")
+            assert r["file"].endswith("_OR.csv.gz")
+    n = json.dumps(yaml.safe_load((GME1 / "dataset.yaml").read_text())["runs"])
+    assert n.count('"fit": false') == 54 and n.count('"protocol": "quick_release"') == 11
