@@ -340,3 +340,92 @@ def test_lever_datasets_ship_with_their_licence_and_source_file_names():
             assert r["file"].endswith("_OR.csv.gz")
     n = json.dumps(yaml.safe_load((GME1 / "dataset.yaml").read_text())["runs"])
     assert n.count('"fit": false') == 54 and n.count('"protocol": "quick_release"') == 11
+
+
+# --- lab files: the known answer as .ddf files and as CSV in mm and mN (issue 21) --------------
+
+
+def _as_lab_files(tmp_path, form, offset_V=0.0, sign=None, files=None):
+    """GMs1 rewritten: ``ddf`` (DMC layout: AI0 position in mm relative to a 40 mm zero, AI1
+    force in mN through the scale row, Stim) or ``mm_mN`` (CSV.gz in ms, mm and mN)."""
+    from qrmuscle.data import labfiles
+
+    meta = yaml.safe_load((GMS1 / "dataset.yaml").read_text())
+    folder = tmp_path / f"gms1_{form}"
+    folder.mkdir()
+    runs = []
+    for r in meta["runs"]:
+        if files and r["file"] not in files:
+            continue
+        df = pd.read_csv(GMS1 / r["file"])
+        t, L, s, F = (df.iloc[:, i].to_numpy() for i in range(4))
+        if form == "ddf":
+            name = r["file"].replace(".csv.gz", ".ddf")
+            labfiles.write_ddf(folder / name, {"AI0": (L - 0.040) * 1e3, "AI1": F * 1e3,
+                                               "Stim": (s > 0.5).astype(int)},
+                               ["AI0", "AI1"], {"AI0": 1.0, "AI1": 1000.0},
+                               {"AI0": offset_V, "AI1": 0.0}, {"AI0": "mm", "AI1": "mN"},
+                               2000, protocol_array=[("0.1", "Stimulus-Train", "", "", "")],
+                               offset_sign=sign or 1)
+        else:
+            name = r["file"]
+            out = pd.DataFrame({"t_ms": t * 1e3, "L_mm": L * 1e3, "stim": s, "F_mN": F * 1e3})
+            with gzip.open(folder / name, "wt") as fh:
+                out.to_csv(fh, index=False)
+        runs.append({**r, "file": name})
+    meta["runs"] = runs
+    if form == "ddf":
+        meta["columns"] = {"time_s": "Sample", "length_m": "AI0", "force_N": "AI1",
+                           "stim": "Stim"}
+        meta["length_offset_m"] = 0.040
+        if sign is not None:
+            meta["ddf_offset_sign"] = sign
+    else:
+        meta["columns"] = {"time_s": "t_ms", "length_m": "L_mm", "force_N": "F_mN",
+                           "stim": "stim"}
+        meta["units"] = {"time_s": "ms", "length_m": "mm", "force_N": "mN"}
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    return folder
+
+
+def test_known_answer_as_ddf_and_as_mm_mN_csv_gives_the_same_structure(tmp_path, gms1):
+    """The structure estimates from the .ddf and the mm/mN copies equal the SI CSVs' within
+    0.1 % (the issue's bound; they agree to float rounding of the unit conversions)."""
+    _, out = gms1
+    ref = out["fit"]["estimate"]
+    for form in ("ddf", "mm_mN"):
+        ds = load_dataset(_as_lab_files(tmp_path, form))
+        assert ds.runs[0].t_s[1] == pytest.approx(5e-4, rel=1e-12)
+        if form == "ddf":
+            assert any("Stimulus-Train" in row for row in ds.runs[0].protocol_array)
+        est = _fit(ds)["estimate"]
+        for q in lf.HEADLINE:
+            assert est[q] == pytest.approx(ref[q], rel=1e-3), (form, q)
+
+
+def test_ddf_offset_needs_its_stated_sign(tmp_path):
+    files = ("GMs1_QR01_OR.csv.gz", "GMs1_SR01_OR.csv.gz")
+    (tmp_path / "a").mkdir()
+    folder = _as_lab_files(tmp_path / "a", "ddf", offset_V=0.5, files=files)
+    with pytest.raises(ExternalDataError) as e:
+        load_dataset(folder)
+    msg = str(e.value)
+    assert "dataset 'gms1_ddf'" in msg and "GMs1_QR01_OR.ddf" in msg and "AI0" in msg
+    for sign in (1, -1):
+        d = tmp_path / f"s{sign}"
+        d.mkdir()
+        ds = load_dataset(_as_lab_files(d, "ddf", offset_V=0.5, sign=sign, files=files))
+        L = pd.read_csv(GMS1 / files[0]).iloc[:, 1].to_numpy()
+        # written as value / scale - sign * offset, read as (V + sign * offset) * scale
+        np.testing.assert_allclose(ds.runs[0].L_m, L, rtol=0, atol=1e-12)
+
+
+def test_dimensionally_wrong_units_are_refused_naming_the_key(tmp_path):
+    folder = _as_lab_files(tmp_path, "mm_mN", files=("GMs1_QR01_OR.csv.gz",
+                                                     "GMs1_SR01_OR.csv.gz"))
+    meta = yaml.safe_load((folder / "dataset.yaml").read_text())
+    meta["units"]["force_N"] = "mm"
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    with pytest.raises(ExternalDataError, match=r"units\.force_N|'units'") as e:
+        load_dataset(folder)
+    assert "mm" in str(e.value)

@@ -32,12 +32,14 @@ import numpy as np
 import pandas as pd
 
 from ..protocols.lever import CHOICES, FIXABLE, Options
+from . import labfiles
 from .errors import fail
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
 REQUIRED_KEYS = ("description", "source", "kind", "columns", "stim_threshold", "runs")
-OPTIONAL_KEYS = ("model", "reference", "delimiter", "license", "fixed", "compare_models")
+OPTIONAL_KEYS = ("model", "reference", "delimiter", "license", "fixed", "compare_models",
+                 "units", "ddf_offset_sign", "length_offset_m")
 REFERENCE_QUANTITIES = ("F_max_N", "hill_A_N", "hill_B_m_s", "k_SE_at_Fmax_N_m")
 ISOMETRIC_TAIL_S = 0.1  # the isometric window ends 0.1 s after the stimulation (the peer's)
 PRE_ONSET_S = 0.05  # fitted runs are simulated from 50 ms before onset (passive state)
@@ -59,6 +61,7 @@ class LeverRun:
     stim: np.ndarray  # the recorded signal
     trains: tuple  # ((t_on, t_off), ...) in s
     window: tuple  # (i_start, i_stop): the error window, stop exclusive (the peer's)
+    protocol_array: tuple = ()  # a .ddf's Protocol Array rows (() for delimited files)
 
     @property
     def dt_s(self) -> float:
@@ -142,17 +145,51 @@ def error_window(t_s, protocol, trains):
     return int(np.argmin(np.abs(t_s - on))), int(np.argmin(np.abs(t_s - end)))
 
 
-def _read_table(name, folder, file, delim):
+def _read_table(name, folder, file, meta):
+    """The run's columns in contract names and SI: a .ddf through labfiles (volts x scale in
+    the file's units, time from the sample index), a delimited file (.gz read as is) by pandas,
+    each column converted from ``units`` (pint) once; ``length_offset_m`` added to the length
+    (a lever records its own position, not the MTC length).  Returns (table, protocol array)."""
     path = folder / file
     if not path.is_file():
         _err(name, file, f"run file does not exist (looked for {path})")
-    try:
-        raw = path.read_bytes()
-        if file.endswith(".gz"):
-            raw = gzip.decompress(raw)
-        return pd.read_csv(io.BytesIO(raw), sep=delim, skipinitialspace=True)
-    except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as e:
-        _err(name, file, f"cannot read the file: {e}")
+    cols = meta["columns"]
+    if labfiles.is_ddf(path):
+        try:
+            rf = labfiles.read_run(path, cols, meta["units"], meta["ddf_offset_sign"],
+                                   file=file)
+        except labfiles.LabFileError as e:
+            _err(name, file, e.what, column=e.column_label, row=e.row,
+                 key=f"'{e.key}'" if e.key else None)
+        df, parray = rf.data, rf.protocol_array
+    else:
+        try:
+            raw = path.read_bytes()
+            if file.endswith(".gz"):
+                raw = gzip.decompress(raw)
+            df = pd.read_csv(io.BytesIO(raw), sep=meta["delimiter"], skipinitialspace=True)
+        except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as e:
+            _err(name, file, f"cannot read the file: {e}")
+        df.columns = [str(c).strip() for c in df.columns]
+        out = {}
+        for contract in COLUMNS:
+            col = cols[contract]
+            if col not in df.columns:
+                _err(name, file, f"missing: the header has {list(df.columns)}",
+                     column=f"'{col}' ({contract})")
+            x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
+            bad = np.nonzero(~np.isfinite(x))[0]
+            if bad.size:
+                _err(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
+                     column=f"'{col}' ({contract})", row=int(bad[0]) + 1)
+            unit = meta["units"].get(contract)
+            if unit is not None and contract not in labfiles.UNITLESS:
+                x = labfiles.to_si(x, unit, contract, key=f"units.{contract}")
+            out[contract] = x
+        df, parray = pd.DataFrame(out), ()
+    if meta["length_offset_m"]:
+        df = labfiles.add_length_offset(df, meta["length_offset_m"])
+    return df, parray
 
 
 def _check_protocol(name, file, protocol, t, L, i0, i1):
@@ -192,21 +229,8 @@ def _check_protocol(name, file, protocol, t, L, i0, i1):
 
 def _read_run(name, folder, spec, meta):
     file, protocol = spec["file"], spec["protocol"]
-    df = _read_table(name, folder, file, meta["delimiter"])
-    header = [str(c).strip() for c in df.columns]
-    df.columns = header
-    cols = {}
-    for contract in COLUMNS:
-        col = meta["columns"][contract]
-        label = f"'{col}' ({contract})"
-        if col not in header:
-            _err(name, file, f"missing: the header has {header}", column=label)
-        x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
-        bad = np.nonzero(~np.isfinite(x))[0]
-        if bad.size:
-            _err(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
-                 column=label, row=int(bad[0]) + 1)
-        cols[contract] = x
+    df, parray = _read_table(name, folder, file, meta)
+    cols = {c: df[c].to_numpy(float) for c in COLUMNS}
     t = cols["time_s"]
     tl = f"'{meta['columns']['time_s']}' (time_s)"
     if t.size < 10:
@@ -252,8 +276,11 @@ def _read_run(name, folder, spec, meta):
              f"(force_N)", row=r)
     if protocol != "free":
         _check_protocol(name, file, protocol, t, L, *win)
+    if parray and not any("stim" in " ".join(map(str, row)).lower() for row in parray):
+        _err(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
+             f"stimulation action (its rows: {[' '.join(map(str, r)) for r in parray]})")
     return LeverRun(file=file, protocol=protocol, fit=spec["fit"], t_s=t, L_m=L, F_N=F,
-                    stim=s, trains=trains, window=win)
+                    stim=s, trains=trains, window=win, protocol_array=tuple(parray))
 
 
 def _longest_run_at(x, v):
@@ -368,7 +395,17 @@ def _check_meta(name, meta):
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
                 _err(name, Y, f"reference value {k} = {v!r} must be a number > 0",
                      key=f"'reference[{i}].{k}'")
-    return {"description": meta["description"].strip(), "source": meta["source"].strip(),
+    try:
+        units = labfiles.check_units(meta.get("units"), cols)
+        sign = labfiles.check_offset_sign(meta.get("ddf_offset_sign"))
+    except labfiles.LabFileError as e:
+        _err(name, Y, e.what, key=f"'{e.key}'" if e.key else "'units'")
+    off = meta.get("length_offset_m", 0.0)
+    if not isinstance(off, (int, float)) or isinstance(off, bool) or not math.isfinite(off):
+        _err(name, Y, f"length_offset_m = {off!r} is not a finite number (m, added to the "
+             f"recorded length)", key="'length_offset_m'")
+    return {"units": units, "ddf_offset_sign": sign, "length_offset_m": float(off),
+            "description": meta["description"].strip(), "source": meta["source"].strip(),
             "columns": dict(cols), "stim_threshold": float(thr), "delimiter": delim,
             "options": options, "fixed": {k: float(v) for k, v in fixed.items()},
             "reference": tuple(ref), "compare_models": tuple(variants), "specs": specs}
@@ -380,5 +417,6 @@ def load_lever(folder, meta) -> LeverDataset:
     name = folder.name
     m = _check_meta(name, meta)
     runs = tuple(_read_run(name, folder, s, m) for s in m.pop("specs"))
-    m.pop("delimiter")
+    for k in ("delimiter", "units", "ddf_offset_sign", "length_offset_m"):
+        m.pop(k)
     return LeverDataset(name=name, folder=folder, kind="lever", runs=runs, **m)
