@@ -10,6 +10,7 @@ LEVER_OUTPUTS = (
     "kappa_steps.parquet",
     "prediction_summary.parquet",
     "comparison.parquet",
+    "phase_errors.parquet",
     "lever.png",
     "predictions.png",
 )
@@ -29,6 +30,7 @@ rule lever_analysis:
         kappa_steps="results/external/{dataset}/kappa_steps.parquet",
         prediction_summary="results/external/{dataset}/prediction_summary.parquet",
         comparison="results/external/{dataset}/comparison.parquet",
+        phase_errors="results/external/{dataset}/phase_errors.parquet",
         figure=report(
             "results/external/{dataset}/lever.png",
             caption="../report/lever.rst",

@@ -26,7 +26,9 @@ by simulation in the loop, the quick releases' kappa_v, and every run predicted.
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -579,7 +581,8 @@ def predict(ds, theta, options, source):
         rows.append({"source": source, "file": r.file, "protocol": r.protocol, "fitted": r.fit,
                      "rmse_N": rmse, "rmse_pct_Fmax": 100.0 * rmse / theta["F_max_N"],
                      "t_start_s": float(r.t_s[a]), "t_end_s": float(r.t_s[b - 1]),
-                     "simulated": bool(np.all(np.isfinite(e)))})
+                     "simulated": bool(np.all(np.isfinite(e))),
+                     "protocol_array": json.dumps([list(map(str, x)) for x in r.protocol_array])})
     return pd.DataFrame(rows), F, lce
 
 
@@ -602,11 +605,22 @@ def analyse(ds):
             p, F_ref, _ = predict(ds, peer_theta(e["parameters"]), PEER_MODEL, e["source"])
             parts.append(p)
             curves[e["source"]] = F_ref
+    # the paper's own eccentric branch (the damper continued) on the same fitted structure:
+    # the fitted runs shorten or hold, so only the lengthening of unseen runs can tell them apart
+    if fit["options"].eccentric != "damper":
+        alt = replace(fit["options"], eccentric="damper")
+        src = "structure, eccentric branch of the paper's damper"
+        p, F_alt, _ = predict(ds, fit["estimate"], alt, src)
+        parts.append(p)
+        curves[src] = F_alt
     predictions = pd.concat(parts, ignore_index=True)
+    phases = phase_errors(ds, curves, {s: (fit["estimate"]["F_max_N"] if s.startswith(
+        "structure") else _reference_F_max(ds, s)) for s in curves})
     summary = prediction_summary(predictions, ds)
     comparison = comparison_table(table, cl, ds)
     kap_summary = pd.DataFrame([ksum])
-    return {"classic": cl, "steps": steps, "ramps": ramps, "fit": fit, "structure": table,
+    return {"phase_errors": phases,
+            "classic": cl, "steps": steps, "ramps": ramps, "fit": fit, "structure": table,
             "kappa_steps": kap, "kappa_summary": kap_summary, "predictions": predictions,
             "prediction_summary": summary, "comparison": comparison, "curves": curves}
 
@@ -648,3 +662,37 @@ def comparison_table(structure, cl, ds):
                     row[f"{e['source']} error_pct"] = 100.0 * (float(e[q]) / tv - 1.0)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _reference_F_max(ds, source):
+    e = next(e for e in ds.reference if e["source"] == source)
+    return float(e["parameters"]["fmax"])
+
+
+def phase_errors(ds, curves, F_max):
+    """Where a prediction fails: RMSE (% of its F_max) of the runs never fitted, per phase of
+    their error windows: the lever lengthening or shortening (|dL/dt| above 1 % of its
+    maximum, else holding), the stimulation on or off (relaxation)."""
+    rows = []
+    runs = [(j, r) for j, r in enumerate(ds.runs) if not r.fit]
+    for src, F in curves.items():
+        acc = {}
+        for j, r in runs:
+            a, b = r.window
+            e = F[0, j, a:b] - r.F_N[a:b]
+            v = np.gradient(r.L_m, r.t_s)[a:b]
+            vmax = np.max(np.abs(v)) or 1.0
+            move = np.where(v > 0.01 * vmax, "lengthening",
+                            np.where(v < -0.01 * vmax, "shortening", "holding"))
+            stim = np.where(r.u()[a:b] > 0.5, "stimulated", "relaxing")
+            for m in ("lengthening", "shortening", "holding"):
+                for st in ("stimulated", "relaxing"):
+                    k = (move == m) & (stim == st)
+                    if k.any():
+                        s2, n = acc.get((m, st), (0.0, 0))
+                        acc[(m, st)] = (s2 + float(np.sum(e[k] ** 2)), n + int(k.sum()))
+        for (m, st), (s2, n) in sorted(acc.items()):
+            rows.append({"source": src, "lever": m, "stimulation": st, "n_samples": n,
+                         "rmse_pct_Fmax": 100.0 * math.sqrt(s2 / n) / F_max[src]})
+    return pd.DataFrame(rows, columns=["source", "lever", "stimulation", "n_samples",
+                                       "rmse_pct_Fmax"])

@@ -1,0 +1,48 @@
+"""Benchmark of the lever analysis (issues 19, 20): CPU seconds of predicting every run a
+dataset never fitted (GMe1's 54 stretch-shortening cycles) from one parameter set, and the
+lever_analysis jobs' CPU from the last run's benchmark files (results/benchmarks).
+
+    python tools/bench_lever.py [data/external/reuvers2025_GMe1]
+
+Prints its figures; the targets (issue 20: all 54 SSC trials in under 20 s of CPU, the peer's
+Radau about 5 s a trial; issue 19: a GMs1-sized dataset's jobs under the peer's ~20 s, the real
+rat's at most 60 s) are judged by reading them, never by a timed test.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from qrmuscle.analysis import lever as lf
+from qrmuscle.data.external import load_dataset
+
+
+def main(folder="data/external/reuvers2025_GMe1") -> None:
+    ds = load_dataset(folder)
+    unseen = [r for r in ds.runs if not r.fit]
+    ref = next(e for e in ds.reference if "parameters" in e)
+    theta = lf.peer_theta(ref["parameters"])
+    one = type(ds)(**{**ds.__dict__, "runs": tuple(unseen[:1])})
+    lf.predict(one, theta, lf.PEER_MODEL, "warm-up")  # compile or load the kernel once
+    sub = type(ds)(**{**ds.__dict__, "runs": tuple(unseen)})
+    c0, w0 = time.process_time(), time.perf_counter()
+    pred, _, _ = lf.predict(sub, theta, lf.PEER_MODEL, ref["source"])
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    n_samples = sum(r.window[1] for r in unseen)
+    print(f"{ds.name}: {len(unseen)} runs never fitted ({n_samples} samples simulated), "
+          f"predicted in {cpu:.3f} s CPU ({wall:.3f} s wall), {cpu / len(unseen) * 1e3:.1f} ms "
+          f"a run; mean RMSE {pred['rmse_pct_Fmax'].mean():.2f} % of F_max")
+    rows = []
+    for p in sorted(Path("results/benchmarks/rules/lever_analysis").glob("*.tsv")):
+        b = pd.read_csv(p, sep="\t")
+        rows.append(f"  lever_analysis {p.stem}: {float(b['cpu_time'].iloc[0]):.1f} s CPU, "
+                    f"{float(b['s'].iloc[0]):.1f} s wall (load {float(b['mean_load'].iloc[0]):.1f})")
+    print("last run's jobs:\n" + ("\n".join(rows) if rows else "  (no benchmark files yet)"))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
