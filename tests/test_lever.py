@@ -429,3 +429,47 @@ def test_dimensionally_wrong_units_are_refused_naming_the_key(tmp_path):
     with pytest.raises(ExternalDataError, match=r"units\.force_N|'units'") as e:
         load_dataset(folder)
     assert "mm" in str(e.value)
+
+
+# --- the real rat ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gme1():
+    ds = load_dataset(GME1)
+    return ds, lf.analyse(ds)
+
+
+def test_real_rats_unseen_cycles_are_predicted_below_the_peers_error(gme1):
+    """Issue 20: the 54 stretch-shortening cycles, never fitted, predicted from the structure
+    fitted on the other 34 runs, with a mean RMSE at most the peer's improved method's 5.4 %
+    (and below the peer's parameters on the same windows); every fitted protocol's in-sample
+    error is reported beside it."""
+    ds, out = gme1
+    s = out["prediction_summary"].set_index(["source", "protocol"])
+    ours = s.loc[("structure", "free")]
+    peer = s.loc[("Reuvers & Kistemaker 2025, improved method", "free")]
+    assert ours["n"] == 54 and not ours["fitted"]
+    assert ours["mean"] <= 5.4 and ours["mean"] < peer["mean"]
+    for prot in ("quick_release", "step_ramp", "isometric"):
+        assert s.loc[("structure", prot), "n"] == {"isometric": 12}.get(prot, 11)
+        assert s.loc[("structure", prot), "fitted"]
+    assert len(ds.fitted()) == 34
+    st = out["structure"].set_index("parameter")
+    assert not st["trusted"].any() and st["reason"].str.contains("model misfit").all()
+
+
+def test_docs_real_muscle_tables_are_the_analysis(gms1, gme1, tmp_path):
+    """docs/real_muscle.md's tables are qrmuscle.report.real_muscle's rendering of the
+    artefacts: rendered here from a fresh analysis of both datasets, they are the same text."""
+    from qrmuscle.report.real_muscle import tables
+
+    for ds, out in (gms1, gme1):
+        d = tmp_path / ds.name
+        d.mkdir()
+        for name in ("comparison", "prediction_summary", "kappa_steps", "models",
+                     "phase_errors"):
+            out[name].to_parquet(d / f"{name}.parquet")
+    doc = (REPO / "docs" / "real_muscle.md").read_text()
+    m = doc.split("<!-- real-muscle-tables:begin -->\n")[1].split("<!-- real-muscle-tables:end")
+    assert m[0].strip() == tables(tmp_path).strip()

@@ -11,6 +11,7 @@ LEVER_OUTPUTS = (
     "prediction_summary.parquet",
     "comparison.parquet",
     "phase_errors.parquet",
+    "models.parquet",
     "lever.png",
     "predictions.png",
 )
@@ -31,6 +32,7 @@ rule lever_analysis:
         prediction_summary="results/external/{dataset}/prediction_summary.parquet",
         comparison="results/external/{dataset}/comparison.parquet",
         phase_errors="results/external/{dataset}/phase_errors.parquet",
+        models="results/external/{dataset}/models.parquet",
         figure=report(
             "results/external/{dataset}/lever.png",
             caption="../report/lever.rst",

@@ -11,6 +11,10 @@ kind: lever
 columns: {time_s: "time [s]", length_m: "Lmtc [m]", force_N: "Fsee [N]", stim: "STIM [ ]"}
 stim_threshold: 0.5
 model: {se: quadratic, force_length: parabola, pe: quadratic, activation: hatze, damper: hill, eccentric: hill}
+# variants refitted beside the chosen model (models.parquet: reduced chi^2, AIC, errors)
+compare_models:
+  - {damper: paper}
+  - {activation: first_order}
 runs:
   - {file: GMs1_QR01_OR.csv.gz, protocol: quick_release}
   - {file: GMs1_QR02_OR.csv.gz, protocol: quick_release}

@@ -613,13 +613,19 @@ def analyse(ds):
         p, F_alt, _ = predict(ds, fit["estimate"], alt, src)
         parts.append(p)
         curves[src] = F_alt
+    models = [model_row(fit, "chosen (dataset.yaml model)", preds)]
+    for v in ds.compare_models:  # each variant refitted from the same start (no profiles)
+        fv = fit_structure(ds, start, options=v, profiles=False)
+        pv, _, _ = predict(ds, fv["estimate"], v, f"variant {_diff(fit['options'], v)}")
+        models.append(model_row(fv, _diff(fit["options"], v), pv))
+        parts.append(pv)
     predictions = pd.concat(parts, ignore_index=True)
     phases = phase_errors(ds, curves, {s: (fit["estimate"]["F_max_N"] if s.startswith(
         "structure") else _reference_F_max(ds, s)) for s in curves})
     summary = prediction_summary(predictions, ds)
     comparison = comparison_table(table, cl, ds)
     kap_summary = pd.DataFrame([ksum])
-    return {"phase_errors": phases,
+    return {"phase_errors": phases, "models": pd.DataFrame(models),
             "classic": cl, "steps": steps, "ramps": ramps, "fit": fit, "structure": table,
             "kappa_steps": kap, "kappa_summary": kap_summary, "predictions": predictions,
             "prediction_summary": summary, "comparison": comparison, "curves": curves}
@@ -696,3 +702,20 @@ def phase_errors(ds, curves, F_max):
                          "rmse_pct_Fmax": 100.0 * math.sqrt(s2 / n) / F_max[src]})
     return pd.DataFrame(rows, columns=["source", "lever", "stimulation", "n_samples",
                                        "rmse_pct_Fmax"])
+
+
+def _diff(base, v):
+    d = [f"{k}: {getattr(v, k)}" for k in lm.CHOICES if getattr(v, k) != getattr(base, k)]
+    return ", ".join(d) or "same as chosen"
+
+
+def model_row(fit, label, preds):
+    """One model variant's goodness: chi^2 statistics, AIC (n ln(RSS/n) + 2k, the force
+    residuals of the fitted windows), in-sample and unseen errors."""
+    o = fit["options"]
+    row = {"variant": label, **{k: getattr(o, k) for k in lm.CHOICES},
+           "n_parameters": len(fit["names"]), "n_obs": fit["n_obs"], "redchi": fit["redchi"],
+           "aic": fit["aic"], "converged": bool(fit["success"])}
+    for prot, g in preds.groupby("protocol"):
+        row[f"rmse_pct_{prot}"] = float(g["rmse_pct_Fmax"].mean())
+    return row

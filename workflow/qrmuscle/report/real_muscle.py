@@ -48,6 +48,28 @@ def tables(root) -> str:
             out.append(f"| {r['source']} | {r['protocol']} | {'yes' if r['fitted'] else 'no'} | "
                        f"{r['mean']:.2f} +- {r['sd']:.2f} | {r['n']} | "
                        f"{_g(r['published_mean'], 3)} |")
+        models = pd.read_parquet(folder.parent / "models.parquet")
+        prot = [c for c in models.columns if c.startswith("rmse_pct_")]
+        out.append("\nModel variants (each refitted on the same runs; AIC = n ln(RSS/n) + 2k over "
+                   "the fitted windows, lower is better):\n")
+        out.append("| variant | parameters | reduced chi^2 | AIC | " + " | ".join(
+            c.replace("rmse_pct_", "RMSE % ") for c in prot) + " |")
+        out.append("| --- | --- | --- | --- | " + " | ".join("---" for _ in prot) + " |")
+        for _, r in models.iterrows():
+            out.append(f"| {r['variant']} | {r['n_parameters']} | {r['redchi']:.4g} | "
+                       f"{r['aic']:.6g} | " + " | ".join(f"{r[c]:.2f}" for c in prot) + " |")
+        ph = pd.read_parquet(folder.parent / "phase_errors.parquet")
+        if len(ph):
+            out.append("\nWhere the unseen runs' predictions fail (RMSE % of F_max by phase):\n")
+            piv = ph.pivot_table(index="source", columns=["lever", "stimulation"],
+                                 values="rmse_pct_Fmax")
+            n = ph.groupby(["lever", "stimulation"])["n_samples"].first()
+            cols = list(piv.columns)
+            out.append("| source | " + " | ".join(f"{a}, {b} ({n[(a, b)]} samples)"
+                                                   for a, b in cols) + " |")
+            out.append("| --- | " + " | ".join("---" for _ in cols) + " |")
+            for src, r in piv.iterrows():
+                out.append(f"| {src} | " + " | ".join(f"{r[c]:.2f}" for c in cols) + " |")
         out.append("")
     return "\n".join(out)
 
