@@ -9,6 +9,8 @@ magnitude (atol) -- about 4500 ulp, far below any physical resolution, far above
 
 from __future__ import annotations
 
+import json
+
 import gzip
 import shutil
 
@@ -358,6 +360,11 @@ def test_example_as_lab_files_gives_the_same_points_and_fits(tmp_path, si_exampl
             _close(r.data[k], r0.data[k])
     res = _analyse(ds)
     p0, p = res0["points"], res["points"]
+    if form == "ddf":  # the Protocol Array is kept in the points table, per run
+        assert (p["protocol_array"] == json.dumps([["0.2", "Length-Step", "Lever", "",
+                                                     "release"]])).all()
+    else:
+        assert "protocol_array" not in p
     num = [c for c in p0.columns if pd.api.types.is_numeric_dtype(p0[c])]
     assert len(p) == len(p0) == 5 and {"v_max_m_s", "force_at_vmax_N", "t_vmax_s"} <= set(num)
     for c in num:

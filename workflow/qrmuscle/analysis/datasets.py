@@ -11,6 +11,8 @@ for the hardware).
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 
 from ..data.external import Dataset, ExternalDataError, run_table
@@ -69,6 +71,9 @@ def analyse(ds: Dataset, extract_cfg, t_eval_s, kappa_targets, kappa_min_speed_m
     except extract_common.ExtractionError as e:
         raise _as_external(ds, e) from e
     pts = pts.rename(columns={"run_id": "file"})
+    if any(r.protocol_array for r in ds.runs):  # .ddf runs: their Protocol Array, as JSON
+        arrays = {r.file: json.dumps([list(x) for x in r.protocol_array]) for r in ds.runs}
+        pts["protocol_array"] = pts["file"].map(arrays)
     if ds.protocol == "qrm":
         pts["weight_N"] = pts["mass_kg"] * G_M_S2
         if ds.k_SE_N_m is not None:

@@ -57,6 +57,7 @@ class Run:
     load_name: str
     load: float
     data: pd.DataFrame
+    protocol_array: tuple = ()  # a .ddf's Protocol Array rows (kept in the points table)
 
 
 @dataclass(frozen=True)
@@ -258,8 +259,9 @@ def _check_meta(name, meta) -> dict:
             "description": meta["description"].strip(), "source": meta["source"].strip()}
 
 
-def _read_run(name, folder, file, meta) -> pd.DataFrame:
-    """One run file as numbers in contract column names; every value checked."""
+def _read_run(name, folder, file, meta) -> tuple:
+    """One run file as numbers in contract column names, every value checked, and its .ddf
+    Protocol Array (() for delimited files)."""
     path = folder / file
     if not folder.resolve() in path.resolve().parents:
         fail(name, file, f"run files must lie inside the dataset folder {folder}")
@@ -302,7 +304,8 @@ def _read_run(name, folder, file, meta) -> pd.DataFrame:
         for k in ("velocity_m_s", "y1_m", "y2_m"):
             if k in out:
                 out[k] = -out[k]
-    return pd.DataFrame(out)
+    parray = tuple(tuple(map(str, row)) for row in rf.protocol_array)
+    return pd.DataFrame(out), parray
 
 
 def load_dataset(folder) -> Dataset:
@@ -324,7 +327,7 @@ def load_dataset(folder) -> Dataset:
 
         return load_lever(folder, meta)
     m = _check_meta(name, meta)
-    runs = tuple(Run(f, ln, x, _read_run(name, folder, f, m)) for f, ln, x in m.pop("runs"))
+    runs = tuple(Run(f, ln, x, *_read_run(name, folder, f, m)) for f, ln, x in m.pop("runs"))
     return Dataset(name=name, folder=folder, runs=runs, **m)
 
 
