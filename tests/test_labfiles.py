@@ -9,9 +9,8 @@ magnitude (atol) -- about 4500 ulp, far below any physical resolution, far above
 
 from __future__ import annotations
 
-import json
-
 import gzip
+import json
 import shutil
 
 import numpy as np
