@@ -250,12 +250,15 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
             if nme in names:
                 j = names.index(nme)
                 ci[nme] = profile_interval(prob, res, j, lo, hi, cov, scale) + ("profile",)
-    rss = float(np.sum((prob.residuals(x)[0] * sigma) ** 2))
+    F_hat = runs.window_force(kernel_params(est, options)[None], options)[0]
+    finite = bool(np.all(np.isfinite(F_hat)))  # a failed lane is flagged, never a number
+    rss = float(np.sum((F_hat - runs.data) ** 2)) if finite else float("nan")
     out = {"estimate": est, "names": names, "x": x, "se_ln": se_ln, "ci": ci,
            "at_bound": dict(zip(names, at_bound)), "chisqr": chi, "redchi": redchi,
            "dof": dof, "n_obs": n, "success": res["success"], "n_eval": res["n_eval"],
-           "sigma_N": sigma, "rss_N2": rss, "correlation_factor": infl, "aic": n * math.log(rss / n) + 2 * k,
-           "options": options, "runs": runs, "n_calls": prob.n_calls,
+           "sigma_N": sigma, "rss_N2": rss, "correlation_factor": infl,
+           "aic": n * math.log(rss / n) + 2 * k if finite else float("nan"),
+           "options": options, "runs": runs, "n_calls": prob.n_calls, "finite": finite,
            "sensitivity": np.linalg.norm(J, axis=0)}
     out["k_SE_at_Fmax_N_m"] = est["k_SE_at_Fmax_N_m"]
     return out
@@ -330,6 +333,9 @@ def structure_table(fit, ds, reasons_extra=()):
     if not fit["success"]:
         trusted_fit = False
         reasons.append(f"not converged within {MAX_EVAL} Jacobian evaluations")
+    if not fit["finite"]:
+        trusted_fit = False
+        reasons.append("the fitted model's force is not finite on some run")
     if not (fit["dof"] > 0):
         trusted_fit = False
         reasons.append("no degrees of freedom")
