@@ -1,5 +1,6 @@
-"""The error of a user's dataset that cannot be analysed, and the one way to raise it (every
-message names dataset, file, and the column or key and row where they apply)."""
+"""The error of a user's dataset that cannot be analysed, the one way to raise it (every
+message names dataset, file, and the column or key and row where they apply), and the checks
+of dataset.yaml every kind shares (its keys, its column mapping)."""
 
 from __future__ import annotations
 
@@ -21,3 +22,44 @@ def fail(dataset, file, what, column=None, row=None, line=None, key=None):
     if row is not None:
         where.append(f"row {row}" + (f" (line {line})" if line is not None else ""))
     raise ExternalDataError(", ".join(where) + ": " + what, dataset, file, column or key, row)
+
+
+def check_keys(name, meta, required, optional, kind=None) -> None:
+    """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
+    Y = "dataset.yaml"
+    if not isinstance(meta, dict):
+        fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
+    unknown = sorted(set(meta) - set(required) - set(optional))
+    if unknown:
+        valid = ", ".join(tuple(required) + tuple(optional))
+        of = f" for kind {kind}" if kind else ""
+        fail(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))}{of} (valid: {valid})",
+             key=f"'{unknown[0]}'")
+    for k in required:
+        if k not in meta:
+            fail(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
+    for k in ("description", "source"):
+        if k in meta and (not isinstance(meta[k], str) or not meta[k].strip()):
+            fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
+
+
+def check_columns(name, kind, cols, required, optional=()) -> None:
+    """``columns`` maps the kind's contract names (every required one) to distinct columns."""
+    Y = "dataset.yaml"
+    if not isinstance(cols, dict):
+        fail(name, Y, "columns must map contract names to the files' column names",
+             key="'columns'")
+    for k in cols:
+        if k not in tuple(required) + tuple(optional):
+            fail(name, Y, f"unknown contract column {k!r} for kind {kind} (valid: "
+                 f"{', '.join(tuple(required) + tuple(optional))})", key=f"'columns.{k}'")
+    for k in required:
+        if k not in cols:
+            fail(name, Y, f"required contract column '{k}' of kind {kind} is not mapped",
+                 key=f"'columns.{k}'")
+    for k, v in cols.items():
+        if not isinstance(v, str) or not v.strip():
+            fail(name, Y, f"must name a column of the files, got {v!r}", key=f"'columns.{k}'")
+    if len(set(cols.values())) != len(cols):
+        fail(name, Y, f"two contract names map to the same file column: {cols}",
+             key="'columns'")

@@ -29,7 +29,7 @@ import yaml
 
 from ..physics.theory import G_M_S2
 from . import labfiles
-from .errors import ExternalDataError, fail  # noqa: F401  (public here too)
+from .errors import ExternalDataError, check_columns, check_keys, fail  # noqa: F401
 
 EXTERNAL_DIR = "data/external"  # relative to the working directory, like every pipeline path
 KINDS = ("fv_trajectories", "recordings", "lever")
@@ -123,47 +123,6 @@ def _positive(name, meta, key, required=True, below=None, below_name=None, label
     return float(x)
 
 
-def _check_keys(name, meta) -> None:
-    """dataset.yaml is a mapping of known keys with every required one; texts non-empty."""
-    Y = "dataset.yaml"
-    if not isinstance(meta, dict):
-        fail(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
-    unknown = sorted(set(meta) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
-    if unknown:
-        valid = ", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)
-        fail(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} (valid: {valid})",
-              key=f"'{unknown[0]}'")
-    for k in REQUIRED_KEYS:
-        if k not in meta:
-            fail(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
-    for k in ("description", "source"):
-        if not isinstance(meta[k], str) or not meta[k].strip():
-            fail(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
-
-
-def _check_columns(name, kind, cols) -> None:
-    """``columns`` maps the kind's contract names (every required one) to distinct columns."""
-    Y = "dataset.yaml"
-    required, optional = COLUMNS[kind]
-    if not isinstance(cols, dict):
-        fail(name, Y, "columns must map contract names to the files' column names",
-              key="'columns'")
-    for k in cols:
-        if k not in required + optional:
-            fail(name, Y, f"unknown contract column {k!r} for kind {kind} (valid: "
-                  f"{', '.join(required + optional)})", key=f"'columns.{k}'")
-    for k in required:
-        if k not in cols:
-            fail(name, Y, f"required contract column '{k}' of kind {kind} is not mapped",
-                  key=f"'columns.{k}'")
-    for k, v in cols.items():
-        if not isinstance(v, str) or not v.strip():
-            fail(name, Y, f"must name a column of the files, got {v!r}", key=f"'columns.{k}'")
-    if len(set(cols.values())) != len(cols):
-        fail(name, Y, f"two contract names map to the same file column: {cols}",
-              key="'columns'")
-
-
 def _check_runs(name, runs, F_max) -> list:
     """``runs``: at least MIN_RUNS distinct files, each with one load (mass_kg below
     F_max / g, or F_ext_N below F_max), one protocol per dataset.  Returns
@@ -207,7 +166,7 @@ def _check_meta(name, meta) -> dict:
     """Validate dataset.yaml's keys and values (not the data files); return the normalised
     metadata.  A bound involving two keys names both."""
     Y = "dataset.yaml"
-    _check_keys(name, meta)
+    check_keys(name, meta, REQUIRED_KEYS, OPTIONAL_KEYS)
     kind = meta["kind"]
     if kind not in KINDS:
         fail(name, Y, f"unknown kind {kind!r} (one of: {', '.join(KINDS)})", key="'kind'")
@@ -235,7 +194,7 @@ def _check_meta(name, meta) -> dict:
         fail(name, Y, f"delimiter must be one character (e.g. \",\" or \"\\t\"), got {delim!r}",
               key="'delimiter'")
     cols = meta["columns"]
-    _check_columns(name, kind, cols)
+    check_columns(name, kind, cols, *COLUMNS[kind])
     out_runs = _check_runs(name, meta["runs"], F_max)
     try:
         units = labfiles.check_units(meta.get("units"), cols) or None

@@ -33,7 +33,7 @@ import pandas as pd
 
 from ..protocols.lever import CHOICES, FIXABLE, Options
 from . import labfiles
-from .errors import fail
+from .errors import check_columns, check_keys, fail
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
@@ -251,6 +251,50 @@ def _read_run(name, folder, spec, meta):
     if np.any(L <= 0):
         r = int(np.nonzero(L <= 0)[0][0]) + 1
         _err(name, file, f"MTC length {L[r - 1]!r} m must be > 0", column="length_m", row=r)
+    thr = meta["stim_threshold"]
+    trains = stim_trains(t, s > thr)
+    sl = f"'{meta['columns']['stim']}' (stim)"
+    if not trains:
+        _err(name, file, f"no stimulation found: stim never exceeds stim_threshold = {thr} "
+             f"(its maximum is {s.max():.6g})", column=sl)
+    if trains[0][0] <= t[0]:
+        _err(name, file, "the stimulation is already on at the first sample: the passive state "
+             "before it is needed", column=sl, row=1)
+    win = error_window(t, protocol, trains)
+    if win is None or win[1] - win[0] < 10:
+        need = {"isometric": f"the stimulation's offset + {ISOMETRIC_TAIL_S} s",
+                "free": "the last stimulation's offset"}.get(protocol, "the stimulation's offset")
+        _err(name, file, f"the trial ends at t = {t[-1]:.6g} s, before its protocol "
+             f"{protocol}'s window ends ({need})", column=tl, row=t.size)
+    n_sat = max(10, int(round(SATURATION_S / med)))
+    run_len = _longest_run_at(F, F.max())
+    if run_len >= n_sat:
+        r = int(np.argmax(F == F.max())) + 1
+        _err(name, file, f"force saturated: its maximum {F.max():.6g} N repeats for {run_len} "
+             f"consecutive samples (at least {n_sat}, {SATURATION_S * 1e3:g} ms, means a "
+             f"clipped amplifier or converter)", column=f"'{meta['columns']['force_N']}' "
+             f"(force_N)", row=r)
+    if protocol != "free":
+        _check_protocol(name, file, protocol, t, L, *win)
+    if parray and not any("stim" in " ".join(map(str, row)).lower() for row in parray):
+        _err(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
+             f"stimulation action (its rows: {[' '.join(map(str, r)) for r in parray]})")
+    return LeverRun(file=file, protocol=protocol, fit=spec["fit"], t_s=t, L_m=L, F_N=F,
+                    stim=s, trains=trains, window=win, protocol_array=tuple(parray))
+
+
+def _longest_run_at(x, v):
+    m = np.concatenate([[False], x == v, [False]])
+    d = np.diff(m.astype(np.int8))
+    a, b = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+    return int((b - a).max()) if a.size else 0
+
+
+def _check_meta(name, meta):
+    Y = "dataset.yaml"
+    check_keys(name, meta, REQUIRED_KEYS, OPTIONAL_KEYS, kind="lever")
+    cols = meta["columns"]
+    check_columns(name, "lever", cols, COLUMNS)
     thr = meta["stim_threshold"]
     trains = stim_trains(t, s > thr)
     sl = f"'{meta['columns']['stim']}' (stim)"
