@@ -16,7 +16,15 @@ daemons' logs and both working copies. munged (as user munge), slurmctld and slu
 foreground as children of this script, so their PIDs are known; they are stopped by those PIDs
 in a `finally` (also on SIGTERM/SIGINT/SIGHUP), and any process still carrying this run's
 marker in its environment (job steps) is killed by PID and reported. The folder is removed on
-success and kept on failure for inspection.
+success and kept on failure for inspection. The clean-up does not depend on stdout (issue 22:
+a CI timeout kills the parent, whose pipe is then gone): every line also goes to the folder's
+check.log, a failed write or step does not stop the next, and a watchdog process (its own
+session, no inherited stdio) stops everything carrying the marker once this script has ended,
+however it ended (SIGKILL included).
+
+Every artefact: the set of files under results/ must be the same in the local and every SLURM
+run, each with the same sha256, and must hold every output the default target's DAG declares
+(`snakemake --summary`).
 
 Snakemake runs with this interpreter (`sys.executable -m snakemake`), so the SLURM jobs, which
 the plugin starts with the same executable and `sbatch --export=ALL`, use the same venv; each
@@ -74,8 +82,30 @@ class Terminated(BaseException):
     """A signal asked us to stop (handled like Ctrl-C: clean up, then exit)."""
 
 
+LOG_FILE: Path | None = None  # the run's own log (set once its folder exists)
+_STDOUT_OK = True
+
+
+def emit(text: str) -> None:
+    """Write a line to the run's log file and to stdout. Never raises: stdout may be the pipe
+    of a parent that is gone (a CI timeout kills the pytest process group), and the clean-up
+    must not stop at the first failed write (issue 22)."""
+    global _STDOUT_OK
+    if LOG_FILE is not None:
+        try:
+            with open(LOG_FILE, "a") as f:
+                f.write(text + "\n")
+        except OSError:
+            pass
+    if _STDOUT_OK:
+        try:
+            print(text, flush=True)
+        except (OSError, ValueError):  # EPIPE / closed: stdout is gone for good
+            _STDOUT_OK = False
+
+
 def log(msg: str) -> None:
-    print(f"[slurm-check {time.strftime('%H:%M:%S')}] {msg}", flush=True)
+    emit(f"[slurm-check {time.strftime('%H:%M:%S')}] {msg}")
 
 
 def tail(path: Path, n: int = 30) -> str:
@@ -410,6 +440,78 @@ def cmdline(pid: int) -> str:
         return "?"
 
 
+def _start_time(pid: int) -> str | None:
+    """The process's start time (field 22 of /proc/PID/stat), None if gone or a zombie."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()
+    return None if fields[0] == "Z" else fields[19]
+
+
+def _signal_all(pids: list[int], sig: int, done: list[str]) -> None:
+    for pid in pids:
+        try:
+            done.append(f"{signal.Signals(sig).name} PID {pid} ({cmdline(pid)})")
+            os.kill(pid, sig)
+        except OSError:
+            pass
+
+
+def _wait_gone(pids: list[int], timeout_s: float) -> list[int]:
+    """Wait until none of ``pids`` is alive (gone or a zombie); return those still alive."""
+    t_end = time.monotonic() + timeout_s
+    alive = pids
+    while alive and time.monotonic() < t_end:
+        time.sleep(0.2)
+        alive = [p for p in alive if _start_time(p) is not None]
+    return alive
+
+
+def kill_marked(marker: str, grace_s: float = 20.0) -> list[str]:
+    """SIGTERM every process carrying the marker, SIGKILL what is left after ``grace_s``;
+    each kill on its own (a failed one does not stop the others). What was done, as lines."""
+    done = []
+    pids = marked_processes(marker)
+    _signal_all(pids, signal.SIGTERM, done)
+    left = _wait_gone(pids, grace_s)
+    left += [p for p in marked_processes(marker) if p not in left]  # started meanwhile
+    _signal_all(left, signal.SIGKILL, done)
+    _wait_gone(left, 5.0)
+    still = marked_processes(marker)
+    if still:
+        done.append(f"still running: {still}")
+    return done
+
+
+def watchdog(parent: int, marker: str, logfile: str) -> int:
+    """Runs as its own process in its own session: waits for ``parent`` (the check) to end,
+    however it ends (SIGKILL included), then stops whatever still carries the run's marker:
+    daemons, Snakemake drivers, job steps. Its output goes to ``logfile`` only."""
+    global LOG_FILE, _STDOUT_OK
+    LOG_FILE, _STDOUT_OK = Path(logfile), False
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGPIPE):
+        signal.signal(sig, signal.SIG_IGN)
+    born = _start_time(parent)
+    while born is not None and _start_time(parent) == born:
+        time.sleep(0.5)
+    for line in kill_marked(marker):
+        log(f"watchdog: {line}")
+    return 0
+
+
+def start_watchdog(marker: str, logfile: Path) -> subprocess.Popen:
+    """The clean-up that survives the check's death (issue 22): a separate process, outside
+    the caller's process group, without the marker in its environment, stdio not inherited."""
+    return subprocess.Popen(
+        [sys.executable, str(Path(__file__).resolve()), "--watchdog", str(os.getpid()),
+         "--marker", marker, "--watchdog-log", str(logfile)],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True, close_fds=True,
+    )
+
+
 # ---------------------------------------------------------------------------------------------
 # Working copies, runs, comparison
 # ---------------------------------------------------------------------------------------------
@@ -492,6 +594,26 @@ def artefact_hashes(copy: Path) -> dict[str, str]:
     return hashes
 
 
+def declared_outputs(copy: Path, env: dict[str, str]) -> set[str]:
+    """Every output file of the default target's DAG under results/ (benchmarks/, logs/ aside),
+    from Snakemake's own `--summary`: what "every artefact" means."""
+    env = dict(env, PYTHONPATH=str(copy / "workflow"))
+    proc = subprocess.run([sys.executable, "-m", "snakemake", "--summary", "--nolock"], cwd=copy,
+                          env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=300)
+    if proc.returncode != 0:
+        raise CheckFailed(f"snakemake --summary failed in {copy}:\n{proc.stderr[-3000:]}")
+    out = set()
+    for line in proc.stdout.splitlines()[1:]:
+        path = line.split("\t", 1)[0]
+        parts = Path(path).parts
+        if len(parts) > 1 and parts[0] == "results" and parts[1] not in IGNORED_RESULTS:
+            out.add(str(Path(*parts[1:])))
+    if not out:
+        raise CheckFailed(f"snakemake --summary in {copy} declared no output under results/")
+    return out
+
+
 def compare(reference: dict[str, str], other: dict[str, str], label: str) -> None:
     differ = sorted(k for k in reference.keys() & other.keys() if reference[k] != other[k])
     only_ref = sorted(reference.keys() - other.keys())
@@ -529,26 +651,34 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--marker", default=f"qrm-slurm-{uuid.uuid4().hex}", help=argparse.SUPPRESS)
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
+    ap.add_argument("--watchdog", type=int, help=argparse.SUPPRESS)  # internal: parent PID
+    ap.add_argument("--watchdog-log", help=argparse.SUPPRESS)
     opts = ap.parse_args(argv)
+    if opts.watchdog:
+        return watchdog(opts.watchdog, opts.marker, opts.watchdog_log)
     variants = opts.variant or [("profile", [])]
 
+    global LOG_FILE
     stop_signals = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
     def on_signal(signum, frame):
+        for sig in stop_signals:  # the first signal stops the run; later ones the clean-up not
+            signal.signal(sig, signal.SIG_IGN)
         raise Terminated(signal.Signals(signum).name)
 
     for sig in stop_signals:
         signal.signal(sig, on_signal)
 
     cluster = None
-    base = None
+    base = Path(tempfile.mkdtemp(prefix="qrm-slurm-check-"))
+    os.chmod(base, 0o755)  # munged (user munge) must reach its folder inside
+    LOG_FILE = base / "check.log"
+    start_watchdog(opts.marker, base / "watchdog.log")
     status = 1
     try:
         ensure_packages()
         repo = opts.repo.resolve()
         files = source_files(repo)
-        base = Path(tempfile.mkdtemp(prefix="qrm-slurm-check-"))
-        os.chmod(base, 0o755)  # munged (user munge) must reach its folder inside
         log(f"work folder {base}; repository {repo} at {describe_commit(repo)}")
         cluster = Cluster(base, opts.marker)
         cluster.write_config()
@@ -571,45 +701,72 @@ def main(argv: list[str] | None = None) -> int:
         local = fresh_copy(files, repo, base / "local")
         walls["local -j2"] = run_snakemake(local, ["-j2"], local_env, base / "local.log")
         reference = artefact_hashes(local)
+        declared = declared_outputs(local, local_env)
+        missing = sorted(declared - reference.keys())
+        if missing:
+            raise CheckFailed("declared outputs the local run did not make: "
+                              + ", ".join(f"results/{k}" for k in missing))
         for name, _ in variants:
             compare(reference, hashes[name], f"SLURM ({name})")
         for name, wall in walls.items():
             log(f"wall time {name}: {wall:.1f} s")
         log(
-            f"PASS: {len(reference)} artefacts under results/ (benchmarks/, logs/ aside) "
-            f"byte-identical between the local -j2 run and {len(variants)} SLURM run(s)"
+            f"PASS: {len(reference)} artefacts under results/ (benchmarks/, logs/ aside; "
+            f"{len(declared)} of {len(declared)} declared outputs of the default target among "
+            f"them) byte-identical between the local -j2 run and {len(variants)} SLURM run(s)"
         )
         status = 0
     except Skip as exc:
-        print(f"SKIP: {exc}", flush=True)
+        emit(f"SKIP: {exc}")
         status = SKIP
     except CheckFailed as exc:
-        print(f"FAIL: {exc}", flush=True)
+        emit(f"FAIL: {exc}")
         status = 1
     except (Terminated, KeyboardInterrupt) as exc:
-        print(f"FAIL: interrupted ({exc or 'SIGINT'}); cleaning up", flush=True)
+        emit(f"FAIL: interrupted ({exc or 'SIGINT'}); cleaning up")
+        status = 1
+    except Exception as exc:  # a bug of the check itself: still clean up below
+        emit(f"FAIL: {type(exc).__name__}: {exc}")
         status = 1
     finally:
         for sig in stop_signals:  # a second signal must not interrupt the clean-up
             signal.signal(sig, signal.SIG_IGN)
-        if cluster is not None:
-            if status != 0:
-                for name, _ in cluster.daemons:
-                    print(tail(cluster.logs / f"{name}.out", 10))
-                print(tail(cluster.logs / "slurmctld.log", 20))
-                print(tail(cluster.logs / "slurmd.log", 20))
-            cluster.cancel_all()
-            problems = cluster.stop()
-            if problems:
-                print("FAIL: " + "; ".join(problems), flush=True)
-                status = 1 if status != SKIP else status
-            else:
-                log("no daemon or job step of this run is left running")
-        if base is not None:
-            if status == 0 and not opts.keep:
-                shutil.rmtree(base, ignore_errors=True)
-            else:
-                log(f"kept {base}")
+        status = _clean_up(cluster, base, status, opts.keep)
+    return status
+
+
+def _step(what, fn, *args):
+    """One clean-up step: its failure is logged (never to stdout alone) and the next runs."""
+    try:
+        return fn(*args)
+    except BaseException as exc:  # noqa: BLE001 - the clean-up goes on whatever happened
+        log(f"clean-up step '{what}' failed: {type(exc).__name__}: {exc}")
+        return None
+
+
+def _clean_up(cluster, base, status, keep) -> int:
+    if cluster is not None:
+        if status != 0:
+            for name, _ in cluster.daemons:
+                _step("tail", lambda n=name: emit(tail(cluster.logs / f"{n}.out", 10)))
+            for f in ("slurmctld.log", "slurmd.log"):
+                _step("tail", lambda f=f: emit(tail(cluster.logs / f, 20)))
+        _step("scancel", cluster.cancel_all)
+        problems = _step("stop the daemons", cluster.stop)
+        if problems is None:
+            problems = ["stopping the daemons failed (see above)"]
+        leftovers = _step("kill marked processes", kill_marked, cluster.marker, 5.0)
+        if leftovers:
+            problems += leftovers
+        if problems:
+            emit("FAIL: " + "; ".join(problems))
+            status = 1 if status != SKIP else status
+        else:
+            log("no daemon or job step of this run is left running")
+    if status in (0, SKIP) and not keep:
+        shutil.rmtree(base, ignore_errors=True)
+    else:
+        log(f"kept {base}")
     return status
 
 
