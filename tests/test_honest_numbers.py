@@ -72,17 +72,31 @@ def test_injected_integrator_error_shows(name, geometry):
 
 
 def test_load_transient_is_the_exact_solution_of_the_lag(muscle):
-    """A slow load (5 Hz: tau = 32 ms) leaves a transient after 0.5 s that the bound carries."""
-    F = np.array([2.0, 8.0])
-    tr, _ = protocols.qrf_load_transient(muscle, 13.0, F, 5.0, 0.5, 1e-7, 1e-7)
-    tau = 1 / (2 * np.pi * 5.0)
-    dF = (13.0 - F) * np.exp(-0.5 / tau)
-    p = {"F_max_N": muscle.F_max_N, "R_PDE": muscle.R_PDE, "q_AE": 1.0,
-         "D_PDE_max_N_s_m": muscle.D_PDE_max_N_s_m}
+    """A slow load (5 Hz: tau = 32 ms) leaves a transient after 0.5 s that the bound carries:
+    qrf_load_transient's closed form against the lagged QR_F (model.rhs_qrf_load: Eq. 13 with
+    the load's first-order lag) integrated by SciPy's DOP853 at rtol 1e-13, the velocity
+    dy2/dt = dy1/dt + (du/dt) / k_SE read from the integrated state."""
+    from scipy.integrate import solve_ivp
+
     from qrmuscle import model
 
-    v = model.y1_rate_m_s(F + dF, p) - dF / (tau * muscle.k_SE_N_m)
-    np.testing.assert_allclose(tr, np.abs(v - model.y1_rate_m_s(F, p)), rtol=1e-12)
+    F = np.array([2.0, 8.0])
+    t_s, F_release_N, bw_Hz = 0.5, 13.0, 5.0
+    tr, _ = protocols.qrf_load_transient(muscle, F_release_N, F, bw_Hz, t_s, 1e-7, 1e-7)
+    integrated = []
+    for F_ext in F:
+        p = {"F_max_N": np.array([muscle.F_max_N]), "R_PDE": np.array([muscle.R_PDE]),
+             "q_AE": np.array([1.0]), "D_PDE_max_N_s_m": np.array([muscle.D_PDE_max_N_s_m]),
+             "k_SE_N_m": np.array([muscle.k_SE_N_m]), "F_ext_N": np.array([F_ext]),
+             "load_bandwidth_Hz": np.array([bw_Hz])}
+        rhs = lambda t, y: model.rhs_qrf_load(t, np.append(y, 0.0)[None, :], p)[0, :2]
+        sol = solve_ivp(rhs, (0.0, t_s), [0.0, F_release_N], method="DOP853", rtol=1e-13,
+                        atol=1e-15)
+        assert sol.success
+        y = np.append(sol.y[:, -1], 0.0)[None, :]
+        v2 = model.qrf_load_velocity_m_s(y, p)[0]
+        integrated.append(abs(v2 - model.y1_rate_m_s(np.array([F_ext]), p)[0]))
+    np.testing.assert_allclose(tr, integrated, rtol=1e-6)  # measured: within 1.5e-8
     assert np.all(tr > 1e-9)
 
 

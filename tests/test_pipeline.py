@@ -86,9 +86,19 @@ def test_full_run_numbers_are_the_physics(finished):
     assert par["D_PDE_max_N_s_m"] == pytest.approx((A + F) / B, rel=1e-12)  # Eq. 12
     qrf = read_parquet(wd / "results" / M / "sim" / "qrf_points.parquet")
     hyp = -B * (F - qrf["force_N"]) / (qrf["force_N"] + A)  # Eq. 8
-    # integrated with the load's lag: within the computed bound (the reproduction row below
-    # judges each force against it), which is ~1e-4 relative for this muscle
-    np.testing.assert_allclose(qrf["velocity_m_s"], hyp, rtol=1e-3)
+    # integrated with the load's lag: within the bound the physics and the solver give
+    # (protocols.qrf_load_transient: the lag's transient after t_eval, zero at 1 kHz after
+    # 0.5 s, plus what a solver at the config's rtol/atol may leave; 0.8-4.7e-6 m/s here, the
+    # deviations 0.3-2.0e-6 m/s, 1.6e-6 to 4.9e-5 relative), not a blanket rtol
+    from qrmuscle import protocols
+
+    c = tiny_config()
+    mus = protocols.Muscle(M, F, par["R_PDE"], par["D_PDE_max_N_s_m"], cfg["k_SE_N_m"])
+    tr, se = protocols.qrf_load_transient(
+        mus, F, qrf["force_N"].to_numpy(), c["qrf"]["load_bandwidth_Hz"], c["qrf"]["t_eval_s"],
+        c["solver"]["rtol"], c["solver"]["atol"])
+    assert np.all(np.abs(qrf["velocity_m_s"] - hyp) <= tr + se), (qrf["velocity_m_s"] - hyp,
+                                                                   tr + se)
     rep = read_parquet(wd / "results" / M / "reproduction.parquet").set_index("quantity")
     qrf_row = rep.loc[[q for q in rep.index if q.startswith("simulated QR_F")][0]]
     assert qrf_row["kind"] == "reproduction" and qrf_row["within"]

@@ -77,7 +77,19 @@ def test_sweep_points_converge_and_match_simulate_qrm(case):
 
 
 def test_tolerance_failure_is_reported_per_lane(case):
+    """A step budget that the light lane (2 % of F_max: the smallest step bound, the slowest
+    decay) exceeds and the heavier lanes (50 %, 90 %) do not: only the light lane fails; the
+    others converge, with exactly the results they have without the budget (lanes are
+    independent)."""
     muscle, _, sol, y0 = case
-    r = qrm_kernel.qrm_lanes(muscle, y0, np.array([0.05, 0.1]), 5.0, sol.rtol, sol.atol,
-                             max_steps=30)
-    assert np.all(r["status"] == -1)
+    m = np.array([0.02, 0.5, 0.9]) * muscle.F_max_N / G_M_S2
+    kw = dict(convergence_tol=0.01, max_step_s=protocols.qrm_max_step_s(m, muscle.k_SE_N_m),
+              v_ss_m_s=hyperbola_velocity_m_s(m * G_M_S2, muscle.F_max_N,
+                                              muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0))
+    r = qrm_kernel.qrm_lanes(muscle, y0, m, 5.0, sol.rtol, sol.atol, max_steps=400, **kw)
+    free = qrm_kernel.qrm_lanes(muscle, y0, m, 5.0, sol.rtol, sol.atol, max_steps=100_000, **kw)
+    assert list(r["status"]) == [-1, 1, 1]
+    assert list(r["converged"]) == [False, True, True]
+    assert list(free["status"]) == [1, 1, 1]
+    for key in ("t_vmax_s", "y_vmax", "n_velocity_minima", "t_end_s", "y_end"):
+        np.testing.assert_array_equal(r[key][1:], free[key][1:])

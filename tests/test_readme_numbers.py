@@ -125,16 +125,48 @@ def beyond_run(readme_run):
     return readme_run / M
 
 
+NUMBER = re.compile(r"<!-- num:(\w+) -->(.*?)<!-- /num:\1 -->", re.S)
+
+
+def marked_numbers(text) -> dict[str, list[str]]:
+    """{name: [text of each span marked <!-- num:name -->...<!-- /num:name -->]}, whitespace
+    collapsed (the line wrapping of prose is layout, not content)."""
+    out = {}
+    for m in NUMBER.finditer(text):
+        out.setdefault(m.group(1), []).append(" ".join(m.group(2).split()))
+    return out
+
+
+def assert_marked_exactly(text, rendered, where):
+    """Every rendered number stands in ``text`` in a marked span that is exactly it (not a
+    substring: a shrinking list or an empty value fails), and no marked span is unknown."""
+    marked = marked_numbers(text)
+    for name, value in rendered.items():
+        value = " ".join(value.split())
+        assert value, f"{name}: rendered empty"
+        assert name in marked, f"{where}: no <!-- num:{name} --> span (rendered {value!r})"
+        for span in marked[name]:
+            assert span == value, f"{where}, {name}: says {span!r}, the artefact {value!r}"
+    return marked
+
+
+def test_marked_spans_compare_exactly():
+    """The mechanism itself: a value inside a longer span, an empty span, a missing one fail."""
+    ok = "a <!-- num:x -->hw_qrm, sim_qrm<!-- /num:x --> b"
+    assert_marked_exactly(ok, {"x": "hw_qrm, sim_qrm"}, "t")
+    for text, value in ((ok, "sim_qrm"), ("<!-- num:x --><!-- /num:x -->", "sim_qrm"),
+                        ("sim_qrm", "sim_qrm")):
+        with pytest.raises(AssertionError):
+            assert_marked_exactly(text, {"x": value}, "t")
+
+
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
     """Every number of the README's beyond section, rendered from a fresh run's artefacts at
-    its printed precision, stands in the README (a stale or typed number fails)."""
+    its printed precision, is exactly the README's marked span of that name."""
     from qrmuscle.readme_numbers import beyond_numbers
 
-    text = (REPO / "README.md").read_text()
-    section = text[text.index("## Beyond the paper"):text.index("## Performance")]
-    flat = " ".join(section.split())
-    for name, value in beyond_numbers(beyond_run).items():
-        assert " ".join(value.split()) in flat, f"{name}: README lacks {value!r}"
+    assert_marked_exactly((REPO / "README.md").read_text(), beyond_numbers(beyond_run),
+                          "README.md")
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +178,18 @@ def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
     from qrmuscle.readme_numbers import structure_numbers
 
     nums = structure_numbers(structure_run)
-    readme = " ".join((REPO / "README.md").read_text().split())
-    for key in ("known_summary", "rig_verdict"):
-        assert " ".join(nums[key].split()) in readme, f"README lacks {nums[key]!r}"
+    readme = (REPO / "README.md").read_text()
+    assert_marked_exactly(readme, {k: nums[k] for k in ("known_summary", "rig_verdict")},
+                          "README.md")
     doc = (REPO / "docs" / "external_data.md").read_text()
-    assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"
+    assert_marked_exactly(doc, {"known_row": nums["known_row"]}, "docs/external_data.md")
+
+
+def test_no_marked_number_is_unchecked():
+    """Every <!-- num:NAME --> span in README and docs is one the tests above render."""
+    names = {"manifold_kappa", "manifold_residual", "sim_qrf", "sim_both", "hw_qrf",
+             "untrusted", "design_friction", "design_encoder", "design_untrusted",
+             "known_summary", "rig_verdict", "known_row"}
+    for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        unknown = set(marked_numbers(path.read_text())) - names
+        assert not unknown, f"{path.name}: marked numbers nobody checks: {unknown}"
