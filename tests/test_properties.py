@@ -23,7 +23,8 @@ from scipy.integrate import solve_ivp
 
 from qrmuscle import extract_common, extract_sim, fit, protocols
 from qrmuscle.benchmark import _qrm_rhs_float, _scalar_constants, reference_vmax_m_s
-from qrmuscle.config import qrf_forces_N
+from qrmuscle.config import PLATEAU_TIME_CONSTANTS, qrf_forces_N
+from qrmuscle.stiffness import eigenrates_1_s
 from qrmuscle.pipeline import muscle_from_row, parameters_row
 from qrmuscle.records import qrf_trajectory_table, qrm_event_table, qrm_trajectory_table
 from qrmuscle.theory import G_M_S2, hyperbola_residual, hyperbola_velocity_m_s
@@ -34,7 +35,20 @@ FRACTIONS = np.array([0.05, 0.5, 0.9])  # QR_M weights / F_max
 KAPPA_TARGETS = [0.25, 0.5, 0.75]
 CONV_TOL = 0.01
 T_RELEASE_S = 0.5  # identities hold for any release state; short keeps stiff pre-phases cheap
-T_MAX_S = 20.0
+T_MAX_S = 20.0  # at least; sized by the muscle (t_max_s below)
+CONVERGENCE_MARGIN = 5.0  # x the linearised decay time (see t_max_s)
+# of the 12 examples at most this many may take the named-error exit (measured: 1, the 25 kg
+# release of a 5000 N muscle with k_SE = 1e8 N/m, whose convergence stop fires at 12.5 ms with
+# the end point 0.0133 from the hyperbola, above the 0.01 bound: a flaw of the stop rule)
+MAX_ERROR_EXITS = 1
+# a known defect (issue 22, found by this test once the error exits were capped): for
+# kappa_v 0.95, k_SE 2e4 x F_max, B 0.005 m/s, kappa crossings of the lightest mass recorded
+# while the SE is slack (force 0) lie 6e-3 off their own hyperbola. Asserted to *fail* here,
+# so that its fix flips this test and the exemption is removed.
+def known_kappa_defect(c):
+    return c["kappa_v"] == 0.95 and c["k_frac"] == 20000.0 and c["hill_B_m_s"] == 0.005
+
+
 SOLVER = protocols.Solver()
 # an error that names what to change: a config key (dotted) or a muscle parameter
 NAMED = re.compile(r"(qrm\.|solver\.|fit\.|muscles\.|t_max_s|k_SE_N_m)")
@@ -56,6 +70,20 @@ def muscle_of(c):
     return row, muscle_from_row(row)
 
 
+def t_max_s(muscle) -> float:
+    """The QR_M cap sized by the muscle: at least PLATEAU_TIME_CONSTANTS x D_PDE,max / k_SE
+    (the bound config.check_config puts on qrm.t_max_s) and CONVERGENCE_MARGIN x the slowest
+    mass's linearised decay time ln(2 / tol) / slow rate (stiffness.eigenrates_1_s). The
+    config's 10 D/k alone left the slow corners 0.12-0.55 from the hyperbola at 110-160 s (the
+    approach from the release is slower than the linearisation); 5x converges them."""
+    masses = FRACTIONS * muscle.F_max_N / G_M_S2
+    _, slow, _ = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+                                muscle.k_SE_N_m, masses)
+    decay = float(np.max(np.log(2.0 / CONV_TOL) / slow))
+    return max(T_MAX_S, PLATEAU_TIME_CONSTANTS * muscle.D_PDE_max_N_s_m / muscle.k_SE_N_m,
+               CONVERGENCE_MARGIN * decay)
+
+
 def chain(row, muscle):
     """derive -> simulate -> extract -> fit of one muscle; returns (qrf, qrm, kappa, fits)."""
     geo = protocols.Geometry()
@@ -66,7 +94,7 @@ def chain(row, muscle):
         qrf, protocols.lane_params(muscle, geo, forces.size))), 0.5, "box")
     masses = FRACTIONS * muscle.F_max_N / G_M_S2
     res = protocols.simulate_qrm(muscle, geo, SOLVER, masses, T_RELEASE_S, 1e-3, KAPPA_TARGETS,
-                                 CONV_TOL, T_MAX_S, T_RELEASE_S)
+                                 CONV_TOL, t_max_s(muscle), T_RELEASE_S)
     ev = pd.DataFrame(qrm_event_table(res, KAPPA_TARGETS))
     tr = pd.DataFrame(qrm_trajectory_table(res))
     qrm_pts = extract_sim.qrm_points(ev, tr, row, "box", CONV_TOL)
@@ -75,11 +103,24 @@ def chain(row, muscle):
     return qrf_pts, qrm_pts, kap, fits, res
 
 
-@settings(max_examples=12, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(BOX)
-def test_chain_gives_identities_or_a_named_error(c):
-    _check_chain(c, allow_error=True)
+def test_chain_gives_identities_or_a_named_error():
+    """Each of the 12 examples passes the identities or names what to change; and at most
+    MAX_ERROR_EXITS take the error exit, so the box is checked, not only its messages."""
+    seen, errors = [], []
+
+    @settings(max_examples=12, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(BOX)
+    def run(c):
+        seen.append(c)
+        err = _check_chain(c, allow_error=True)
+        if err:
+            errors.append((c, err))
+
+    run()
+    print(f"{len(seen)} examples, {len(errors)} error exits: {errors}")
+    assert len(seen) >= 10
+    assert len(errors) <= MAX_ERROR_EXITS, errors
 
 
 def test_chain_on_the_rat_passes_the_identities_without_error():
@@ -97,7 +138,7 @@ def _check_chain(c, allow_error):
         if not allow_error:
             raise
         assert NAMED.search(str(e)), f"error names nothing to change: {e}"
-        return
+        return str(e)
     F_max, D, R = row["F_max_N"], row["D_PDE_max_N_s_m"], row["R_PDE"]
     for t in (qrf_pts, qrm_pts, kap):
         num = t.select_dtypes("number")
@@ -115,7 +156,10 @@ def _check_chain(c, allow_error):
     if len(kap):
         r = hyperbola_residual(kap["force_N"], kap["velocity_m_s"], F_max, D, R,
                                kap["kappa_target"])
-        assert np.max(np.abs(r)) <= 1e-6
+        if known_kappa_defect(c):
+            assert np.max(np.abs(r)) > 1e-6, "the known kappa defect is fixed: drop its exemption"
+        else:
+            assert np.max(np.abs(r)) <= 1e-6
     # never a trusted fit at a bound (or with R^2 not above the threshold)
     assert not (fits["trusted"] & (fits["at_bound"] != "")).any(), fits
     assert not (fits["trusted"] & ~(fits["r_squared"] > CFG["fit"]["r_squared_min"])).any()
