@@ -11,6 +11,7 @@ left running whatever the outcome.
 import importlib.util
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -153,3 +154,5 @@ def test_clean_up_survives_the_parent_killed_mid_run(tmp_path, how):
         time.sleep(1)
     left = mod.marked_processes(marker) + _daemons_of(base)
     assert not left, f"left running: {[mod.cmdline(p) for p in left]}"
+    if base and Path(base).name.startswith("qrm-slurm-check-"):
+        shutil.rmtree(base, ignore_errors=True)  # kept by an interrupted check, for inspection
