@@ -125,18 +125,49 @@ def beyond_run(readme_run):
     return readme_run / M
 
 
+NUMBER = re.compile(r"<!-- num:(\w+) -->(.*?)<!-- /num:\1 -->", re.S)
+
+
+def marked_numbers(text) -> dict[str, list[str]]:
+    """{name: [text of each span marked <!-- num:name -->...<!-- /num:name -->]}, whitespace
+    collapsed (the line wrapping of prose is layout, not content)."""
+    out = {}
+    for m in NUMBER.finditer(text):
+        out.setdefault(m.group(1), []).append(" ".join(m.group(2).split()))
+    return out
+
+
+def assert_marked_exactly(text, rendered, where):
+    """Every rendered number stands in ``text`` in a marked span that is exactly it (not a
+    substring: a shrinking list or an empty value fails), and no marked span is unknown."""
+    marked = marked_numbers(text)
+    for name, value in rendered.items():
+        value = " ".join(value.split())
+        assert value, f"{name}: rendered empty"
+        assert name in marked, f"{where}: no <!-- num:{name} --> span (rendered {value!r})"
+        for span in marked[name]:
+            assert span == value, f"{where}, {name}: says {span!r}, the artefact {value!r}"
+    return marked
+
+
+def test_marked_spans_compare_exactly():
+    """The mechanism itself: a value inside a longer span, an empty span, a missing one fail."""
+    ok = "a <!-- num:x -->hw_qrm, sim_qrm<!-- /num:x --> b"
+    assert_marked_exactly(ok, {"x": "hw_qrm, sim_qrm"}, "t")
+    for text, value in ((ok, "sim_qrm"), ("<!-- num:x --><!-- /num:x -->", "sim_qrm"),
+                        ("sim_qrm", "sim_qrm")):
+        with pytest.raises(AssertionError):
+            assert_marked_exactly(text, {"x": value}, "t")
+
+
 def test_readme_beyond_numbers_are_the_artefacts(beyond_run):
     """Every number of docs/beyond.md's results section (the README's beyond section until
-    issue 22), rendered from a fresh run's artefacts at
-    its printed precision, stands there (a stale or typed number fails)."""
+    issue 22), rendered from a fresh run's artefacts at its printed precision, is exactly the
+    marked span of that name there (a stale, typed or shrunk number fails)."""
     from qrmuscle.report.readme_numbers import beyond_numbers
 
-    text = (REPO / "docs" / "beyond.md").read_text()
-    start = text.index("## Results of the default run")
-    section = text[start:text.index("\n## ", start + 1)]
-    flat = " ".join(section.split())
-    for name, value in beyond_numbers(beyond_run).items():
-        assert " ".join(value.split()) in flat, f"{name}: docs/beyond.md lacks {value!r}"
+    assert_marked_exactly((REPO / "docs" / "beyond.md").read_text(),
+                          beyond_numbers(beyond_run), "docs/beyond.md")
 
 
 @pytest.fixture(scope="module")
@@ -148,11 +179,11 @@ def test_structure_numbers_in_readme_and_docs_are_the_artefacts(structure_run):
     from qrmuscle.report.readme_numbers import structure_numbers
 
     nums = structure_numbers(structure_run)
-    usage = " ".join((REPO / "docs" / "usage.md").read_text().split())
-    for key in ("known_summary", "rig_verdict"):
-        assert " ".join(nums[key].split()) in usage, f"docs/usage.md lacks {nums[key]!r}"
+    usage = (REPO / "docs" / "usage.md").read_text()
+    assert_marked_exactly(usage, {k: nums[k] for k in ("known_summary", "rig_verdict")},
+                          "docs/usage.md")
     doc = (REPO / "docs" / "external_data.md").read_text()
-    assert nums["known_row"] in doc, f"docs/external_data.md lacks {nums['known_row']!r}"
+    assert_marked_exactly(doc, {"known_row": nums["known_row"]}, "docs/external_data.md")
 
 
 def test_readme_figure_is_the_default_runs_fig7(default_run):
@@ -178,3 +209,13 @@ def test_docs_run_numbers_are_the_artefacts(default_run):
     cal = " ".join((REPO / "docs" / "calibration.md").read_text().split())
     text = frictionless_rig_numbers(default_run)
     assert text in cal, f"docs/calibration.md lacks {text!r}"
+
+
+def test_no_marked_number_is_unchecked():
+    """Every <!-- num:NAME --> span in README and docs is one the tests above render."""
+    names = {"manifold_kappa", "manifold_residual", "sim_qrf", "sim_both", "hw_qrf",
+             "untrusted", "design_friction", "design_encoder", "design_untrusted",
+             "known_summary", "rig_verdict", "known_row"}
+    for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        unknown = set(marked_numbers(path.read_text())) - names
+        assert not unknown, f"{path.name}: marked numbers nobody checks: {unknown}"

@@ -105,20 +105,20 @@ def calibration_blocks(calibration_dir) -> dict[str, str]:
     return out
 
 
-def rig_sizing_numbers(config, muscle="rat_gastrocnemius") -> dict[str, str]:
+def rig_sizing_numbers(rig_config, R, D, k, min_mass_kg) -> dict[str, str]:
     """docs/muscle_zoo.md's numbers of the rig sized to the muscle, from the configured rig
     (``hw.rig``) and the paper's muscle: the wire/SE stiffness ratio the sizing keeps, the
     controller's discrete damping number D_PDE,max dt / (J / r^2), the fastest plant mode's
     omega h at the configured RK4 substeps, and the controller loop's spectral radius on the
-    muscle's own SE and on a 1e6 N/m one (the emulator's stability test, tests/test_config.py)."""
-    from ..checks.config import muscle_masses, muscle_pde_parameters, rig_values
+    muscle's own SE and on a 1e6 N/m one (the emulator's stability test, tests/test_config.py).
+    Arguments resolved from the config by the caller (checks.config sits a floor above):
+    the rig's values (``rig_values(config["hw"]["rig"])``), the muscle's R_PDE and
+    D_PDE,max (N s/m), k_SE (N/m) and its lightest QR_M mass (kg)."""
     from ..rig.emulator import Rig, controller_loop_radius, plant_fastest_rad_s
 
-    rig = Rig.from_config(rig_values(config["hw"]["rig"]))
-    R, D = muscle_pde_parameters(config, muscle)
-    k = float(config["muscles"][muscle]["k_SE_N_m"])
+    rig = Rig.from_config(rig_config)
     dt = 1.0 / rig.control_rate_Hz
-    w_h = plant_fastest_rad_s(rig, k, min(muscle_masses(config, muscle))) * dt / rig.substeps
+    w_h = plant_fastest_rad_s(rig, k, min_mass_kg) * dt / rig.substeps
 
     def radius(k_se):
         return max(controller_loop_radius(rig, k_se, d) for d in (R * D, D))
