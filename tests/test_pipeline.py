@@ -90,7 +90,7 @@ def test_full_run_numbers_are_the_physics(finished):
     # (protocols.qrf_load_transient: the lag's transient after t_eval, zero at 1 kHz after
     # 0.5 s, plus what a solver at the config's rtol/atol may leave; 0.8-4.7e-6 m/s here, the
     # deviations 0.3-2.0e-6 m/s, 1.6e-6 to 4.9e-5 relative), not a blanket rtol
-    from qrmuscle import protocols
+    from qrmuscle.protocols import quick_release as protocols
 
     c = tiny_config()
     mus = protocols.Muscle(M, F, par["R_PDE"], par["D_PDE_max_N_s_m"], cfg["k_SE_N_m"])
