@@ -24,8 +24,8 @@ from scipy.integrate import solve_ivp
 from qrmuscle.analysis import extract_common, extract_sim, fit
 from qrmuscle.checks.config import PLATEAU_TIME_CONSTANTS
 from qrmuscle.data.records import qrf_trajectory_table, qrm_event_table, qrm_trajectory_table
-from qrmuscle.numerics.stiffness import eigenrates_1_s
 from qrmuscle.physics.theory import G_M_S2, hyperbola_residual, hyperbola_velocity_m_s
+from qrmuscle.physics.timescales import qrm_rates_1_s
 from qrmuscle.protocols import quick_release as protocols
 from qrmuscle.protocols.build import muscle_from_row, parameters_row
 from qrmuscle.protocols.quick_release import qrf_forces_N
@@ -75,11 +75,11 @@ def muscle_of(c):
 def t_max_s(muscle) -> float:
     """The QR_M cap sized by the muscle: at least PLATEAU_TIME_CONSTANTS x D_PDE,max / k_SE
     (the bound config.check_config puts on qrm.t_max_s) and CONVERGENCE_MARGIN x the slowest
-    mass's linearised decay time ln(2 / tol) / slow rate (stiffness.eigenrates_1_s). The
+    mass's linearised decay time ln(2 / tol) / slow rate (physics.timescales.qrm_rates_1_s). The
     config's 10 D/k alone left the slow corners 0.12-0.55 from the hyperbola at 110-160 s (the
     approach from the release is slower than the linearisation); 5x converges them."""
     masses = FRACTIONS * muscle.F_max_N / G_M_S2
-    _, slow, _ = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+    _, slow, _ = qrm_rates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
                                 muscle.k_SE_N_m, masses)
     decay = float(np.max(np.log(2.0 / CONV_TOL) / slow))
     return max(T_MAX_S, PLATEAU_TIME_CONSTANTS * muscle.D_PDE_max_N_s_m / muscle.k_SE_N_m,

@@ -236,3 +236,33 @@ def test_spring_mass_line_is_A11_with_weight_as_force():
     assert F[-1] == pytest.approx(F_MAX) and abs(v[-1]) < 1e-14  # weight = preload: v_max = 0
     assert np.all(np.diff(v) > 0) and np.all(np.diff(F) > 0)
     assert 0 < F[0] < 1e-2 * F_MAX
+
+
+def test_time_scales_have_one_home_and_their_limits():
+    """physics.timescales: the isometric rise's D/k; the QR_M rates' two branches (their
+    product is k_SE/m, their sum k_SE dv1/dF where overdamped); the time to v_max is half the
+    spring-mass period where underdamped and three slow time constants where overdamped; the
+    PDE's slope at q_AE = 1 is D_PDE,max / d^2 (Eq. 13 through Eq. 5)."""
+    from qrmuscle.physics import model, timescales as ts
+
+    F, R, D, k = 13.39, 0.1668, 386.3, 2401.0
+    assert ts.isometric_time_constant_s(D, k) == D / k
+    L = np.array([1.0, 6.0, 12.0])
+    d = model.pde_damping_N_s_m(L, F, D, R)
+    np.testing.assert_allclose(model.y1_rate_slope_m_s_N(L, 1.0, F, D, R), D / d**2, rtol=1e-14)
+    h = 1e-6  # and it is the derivative of Eq. 13
+    p = {"q_AE": 0.7, "F_max_N": F, "D_PDE_max_N_s_m": D, "R_PDE": R}
+    num = (model.y1_rate_m_s(L + h, p) - model.y1_rate_m_s(L - h, p)) / (2 * h)
+    np.testing.assert_allclose(model.y1_rate_slope_m_s_N(L, 0.7, F, D, R), num, rtol=1e-7)
+    # the rat's SE: every mass oscillates; a 40x stiffer SE makes a light mass creep
+    for kk, m in ((k, 1.0), (k, 1e-4), (1e5, 0.05)):
+        fast, slow, over = ts.qrm_rates_1_s(F, R, D, kk, m)
+        t = ts.qrm_time_to_peak_s(F, R, D, kk, m)
+        if over:
+            assert fast * slow == pytest.approx(kk / m, rel=1e-12)
+            assert t == pytest.approx(3.0 / slow, rel=1e-14)
+        else:
+            assert fast == pytest.approx(np.sqrt(kk / m), rel=1e-14)
+            assert t == pytest.approx(np.pi * np.sqrt(m / kk), rel=1e-14)
+        assert bool(over) == (kk == 1e5)
+    assert ts.decay_time_s(2.0, 2e-3) == pytest.approx(np.log(1000.0) / 2.0, rel=1e-14)

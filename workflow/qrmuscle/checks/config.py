@@ -10,6 +10,7 @@ import numpy as np
 import yaml
 
 from ..physics.theory import G_M_S2, derive_pde_parameters
+from ..physics.timescales import isometric_time_constant_s
 
 SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "config.schema.yaml"
 
@@ -172,7 +173,8 @@ def _sweep_errors(config) -> list[str]:
 def _sweep_stiffness_errors(config, name, fraction):
     """The sweep's compiled kernel is explicit only: a stiff lightest mass (the stiffest; see
     ``stiffness.predicted_steps``) is refused here, not after minutes of integration."""
-    from ..numerics.stiffness import eigenrates_1_s, predicted_steps, stiffness_message
+    from ..numerics.stiffness import predicted_steps, stiffness_message
+    from ..physics.timescales import qrm_rates_1_s
 
     m = config["muscles"][name]
     try:
@@ -181,7 +183,7 @@ def _sweep_stiffness_errors(config, name, fraction):
         mass = fraction * m["F_max_N"] / G_M_S2
         n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
                                   qrm["convergence_tolerance"], config["t_release_s"]))
-        over = bool(eigenrates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
+        over = bool(qrm_rates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return []  # reported by the schema and the other checks
     limit = int(solver.get("max_steps", 500_000))
@@ -235,7 +237,7 @@ def _time_scale_errors(config) -> list[str]:
                         f"isometric force is within 2 % of its plateau (bound: >= "
                         f"{STUDY_PLATEAU_TIME_CONSTANTS:g} x D_PDE_max / k_SE)")
     for name, F, R, D, k in _config_muscles(config):
-        tau = D / k
+        tau = isometric_time_constant_s(D, k)
         t, n = config.get("t_release_s"), PLATEAU_TIME_CONSTANTS
         if _num(t) and t < n * tau:
             errs.append(f"t_release_s = {t} s is shorter than {n:g} x D_PDE_max / k_SE = "

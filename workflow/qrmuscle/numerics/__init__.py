@@ -6,7 +6,7 @@ Modules and their public names:
 
 * integrate: solve_batch, Events, BatchResult, STATUS_FAILED
 * qrm_kernel: qrm_lanes (numba; imported only by the sweeps and the benchmark)
-* stiffness: eigenrates_1_s, predicted_steps, predicted_prephase_steps, stiffness_message
+* stiffness: predicted_steps, predicted_prephase_steps, stiffness_message
 """
 
 # The modules (nothing is imported here, so the package stays light to import).

@@ -47,6 +47,15 @@ def pde_damping_N_s_m(force_N, F_max_N, D_PDE_max_N_s_m, R_PDE):
     return D_PDE_max_N_s_m * ((1.0 - R_PDE) * force_N / F_max_N + R_PDE)  # Eq. 5
 
 
+def y1_rate_slope_m_s_N(force_SE_N, q_AE, F_max_N, D_PDE_max_N_s_m, R_PDE):
+    """d(dy1/dt)/dF_SE, m/(s N): the derivative of Eq. 13 through Eq. 5,
+    (d - (F - F_AE) D_PDE,max (1 - R) / F_max) / d^2 (= D_PDE,max / d^2 at q_AE = 1): the
+    linearised PDE the QR_F load transient and the QR_M stiffness prediction share."""
+    d = pde_damping_N_s_m(force_SE_N, F_max_N, D_PDE_max_N_s_m, R_PDE)
+    F_AE = ae_force_N(q_AE, F_max_N)
+    return (d - (force_SE_N - F_AE) * D_PDE_max_N_s_m * (1.0 - R_PDE) / F_max_N) / d**2
+
+
 def y1_rate_m_s(force_SE_N, p):
     """Internal AE/PDE velocity, Eq. 13: dy1/dt = (F_SE - F_AE) / d_PDE(F_SE).
 

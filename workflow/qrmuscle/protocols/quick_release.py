@@ -67,7 +67,8 @@ def qrm_max_step_s(mass_kg, k_SE_N_m):
 
 def qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver, load_N=None):
     """(implicit mask, predicted explicit steps) of QR_M lanes (stiffness.predicted_steps)."""
-    from ..numerics.stiffness import eigenrates_1_s, predicted_steps
+    from ..numerics.stiffness import predicted_steps
+    from ..physics.timescales import qrm_rates_1_s
 
     n_pred = predicted_steps(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
                              muscle.k_SE_N_m, mass_kg, t_max_s, convergence_tol, t_release_s,
@@ -75,7 +76,7 @@ def qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solv
     # stiff: many steps *and* overdamped (fast rate >> slow rate); a long underdamped run
     # needs its steps for accuracy (the oscillation must be resolved), an implicit method
     # would not save them
-    _, _, over = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+    _, _, over = qrm_rates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
                                 muscle.k_SE_N_m, mass_kg, load_N)
     return (n_pred > solver.stiff_steps) & over, n_pred
 
@@ -227,10 +228,8 @@ def qrf_load_transient(muscle, F_release_N, F_ext_N, load_bandwidth_Hz, t_s, rto
     dF = (np.asarray(F_release_N, dtype=float) - F_ext_N) * np.exp(-t_s / tau)
     v_t = model.y1_rate_m_s(F_ext_N + dF, p) - dF / (tau * muscle.k_SE_N_m)
     transient = np.abs(v_t - model.y1_rate_m_s(F_ext_N, p))
-    d = model.pde_damping_N_s_m(F_ext_N, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE)
-    F_AE = model.ae_force_N(muscle.q_AE, muscle.F_max_N)
-    dv1_dF = (d - (F_ext_N - F_AE) * muscle.D_PDE_max_N_s_m * (1.0 - muscle.R_PDE)
-              / muscle.F_max_N) / d**2  # derivative of Eq. 13 through Eq. 5
+    dv1_dF = model.y1_rate_slope_m_s_N(F_ext_N, muscle.q_AE, muscle.F_max_N,
+                                       muscle.D_PDE_max_N_s_m, muscle.R_PDE)
     dF_solver = np.sqrt(3.0) * (atol + rtol * np.abs(F_ext_N))  # RMS error test, 3 components
     solver_err = dF_solver * (np.abs(dv1_dF) + 1.0 / (tau * muscle.k_SE_N_m))
     return transient, solver_err

@@ -212,18 +212,22 @@ def run_rate(level_list, rate_Hz, muscle, geometry, rig, protocol, filt, fit_cfg
 
 def protocol_times(muscle, study, convergence_window_s):
     """The study's time limits from the muscle's own time scales: the release after
-    ``t_release_time_scales`` x D_PDE,max / k_SE (the isometric rise's time constant near
-    F_max: rate k_SE / D_PDE,max, Eq. 13), the QR_M recording ``qrm_record_time_scales`` x
-    pi sqrt(m / k_SE) of the heaviest mass (its time to v_max, half a spring-mass period at
-    the lowest k_SE level) plus the extraction's convergence window.  QR_F records the
+    ``t_release_time_scales`` x D_PDE,max / k_SE (``timescales.isometric_time_constant_s``),
+    the QR_M recording ``qrm_record_time_scales`` x the longest time to v_max of the masses at
+    the lowest k_SE level (``timescales.qrm_time_to_peak_s``: half a spring-mass period, or
+    three slow time constants where a mass is overdamped) plus the extraction's convergence
+    window.  QR_F records the
     protocol's own t_eval_s plus ``qrf_record_after_s`` - t_eval_s (kept as configured)."""
+    from ..physics.timescales import isometric_time_constant_s, qrm_time_to_peak_s
+
     k_lo = muscle.k_SE_N_m * min([1.0] + list(study["factors"].get("k_SE_scale", [])))
-    m_max = float(np.max(study["qrm_masses_kg"]))
+    t_peak = qrm_time_to_peak_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m, k_lo,
+                                study["qrm_masses_kg"])
+    tau = isometric_time_constant_s(muscle.D_PDE_max_N_s_m, muscle.k_SE_N_m)
     return {
-        "t_release_s": float(study["t_release_time_scales"] * muscle.D_PDE_max_N_s_m
-                             / muscle.k_SE_N_m),
-        "qrm_record_after_s": float(study["qrm_record_time_scales"] * np.pi
-                                    * np.sqrt(m_max / k_lo) + convergence_window_s),
+        "t_release_s": float(study["t_release_time_scales"] * tau),
+        "qrm_record_after_s": float(study["qrm_record_time_scales"] * np.max(t_peak)
+                                    + convergence_window_s),
     }
 
 

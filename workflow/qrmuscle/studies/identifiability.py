@@ -373,16 +373,14 @@ def relative_bounds(truth, factors, R_max=R_PDE_MAX):
 
 def qrm_horizon_s(muscle, masses_kg, k_factor_lo, n_time_scales):
     """QR_M integration length of the study: ``n_time_scales`` times the slowest mass's time
-    to its peak velocity.  Underdamped (``stiffness.eigenrates_1_s``): half the spring-mass
-    period, pi sqrt(m / k), at the lowest k the fit may try (k x ``k_factor_lo``); overdamped:
-    three slow time constants of the approach (95 % of its limit, which is then v_max)."""
-    from ..numerics.stiffness import eigenrates_1_s
+    to its peak velocity (``physics.timescales.qrm_time_to_peak_s``: half the spring-mass
+    period, or three slow time constants where overdamped) at the lowest k the fit may try
+    (k x ``k_factor_lo``)."""
+    from ..physics.timescales import qrm_time_to_peak_s
 
-    m = np.asarray(masses_kg, dtype=float)
     k_lo = muscle.k_SE_N_m * k_factor_lo
-    _, slow, over = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m, k_lo,
-                                   m)
-    t_peak = np.where(over, 3.0 / slow, np.pi * np.sqrt(m / k_lo))
+    t_peak = qrm_time_to_peak_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m, k_lo,
+                                masses_kg)
     return float(n_time_scales * np.max(t_peak))
 
 

@@ -126,12 +126,12 @@ def manifold_points(res, muscle, t_max_s=None):
 def horizon_s(muscle, M, F_load, convergence_tol, n_time_scales):
     """The grid's integration length from the muscle's own time scales: ``n_time_scales``
     times the longest decay time ln(2 / tol) / rate_slow of the conditions' linearisations
-    (``stiffness.eigenrates_1_s`` at the total load: sqrt(m / k) and D / k set the rates)."""
-    from ..numerics.stiffness import eigenrates_1_s
+    (``physics.timescales`` at the total load: sqrt(m / k) and D / k set the rates)."""
+    from ..physics.timescales import decay_time_s, qrm_rates_1_s
 
-    _, slow, _ = eigenrates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
-                                muscle.k_SE_N_m, M, M * G_M_S2 + F_load)
-    return float(n_time_scales * np.max(np.log(2.0 / convergence_tol) / slow))
+    _, slow, _ = qrm_rates_1_s(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
+                               muscle.k_SE_N_m, M, M * G_M_S2 + F_load)
+    return float(n_time_scales * np.max(decay_time_s(slow, convergence_tol)))
 
 
 def simulate_manifold(muscle, geometry, solver, masses_kg, load_fractions, t_release_s,

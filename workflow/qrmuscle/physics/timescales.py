@@ -1,0 +1,56 @@
+"""The muscle's own time scales, one home each (Eqs. 5, 13, 15, 16): the isometric rise's
+time constant D_PDE,max / k_SE, the QR_M linearisation's decay rates, a QR_M release's time to
+its peak velocity, and the time its oscillation needs to decay to a tolerance.  Every protocol,
+study and check reads them here instead of writing its own.
+
+Linearised about the QR_M steady state (F_SE = the load L), Eqs. 13, 15, 16 in (F_SE, v2) are
+dF/dt = k_SE (v2 - v1(F)), dv2/dt = g - F / m, with dv1/dF the PDE's slope
+(``model.y1_rate_slope_m_s_N``, D_PDE,max / d(L)^2 at q_AE = 1): lambda^2 + a lambda + b = 0,
+a = k_SE dv1/dF (the SE relaxing through the PDE), b = k_SE / m (the spring-mass oscillation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import model
+from .theory import G_M_S2
+
+PEAK_SLOW_TIME_CONSTANTS = 3.0  # overdamped: v_max is the approach's limit, 95 % after 3 tau
+
+
+def isometric_time_constant_s(D_PDE_max_N_s_m, k_SE_N_m):
+    """D_PDE,max / k_SE (s): the isometric rise's time constant near F_max (Eqs. 5, 13, 16:
+    F_SE relaxes to F_max at the rate k_SE / d_PDE(F) -> k_SE / D_PDE,max)."""
+    return D_PDE_max_N_s_m / k_SE_N_m
+
+
+def qrm_rates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, load_N=None):
+    """(fast, slow) decay rates (1/s, real parts) of the QR_M linearisation at its steady
+    state, and whether it is overdamped (a^2 > 4 b; the module docstring)."""
+    m = np.asarray(mass_kg, dtype=float)
+    L = m * G_M_S2 if load_N is None else np.asarray(load_N, dtype=float)
+    a = k_SE_N_m * model.y1_rate_slope_m_s_N(L, 1.0, F_max_N, D_PDE_max_N_s_m, R_PDE)
+    b = k_SE_N_m / m
+    disc = a * a - 4.0 * b
+    over = disc > 0
+    root = np.sqrt(np.where(over, disc, 0.0))
+    fast = np.where(over, 0.5 * (a + root), np.sqrt(b))  # underdamped: |lambda| = sqrt(b)
+    slow = np.where(over, 0.5 * (a - root), 0.5 * a)  # underdamped: Re lambda = a / 2
+    return fast, slow, over
+
+
+def qrm_time_to_peak_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg):
+    """Time (s) from a QR_M release to the peak shortening velocity, per mass: underdamped,
+    half the spring-mass period pi sqrt(m / k_SE) (the kappa_v = 1 limit, Eq. A11);
+    overdamped, PEAK_SLOW_TIME_CONSTANTS slow time constants of the approach (95 % of its
+    limit, which is then v_max)."""
+    m = np.asarray(mass_kg, dtype=float)
+    _, slow, over = qrm_rates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, m)
+    return np.where(over, PEAK_SLOW_TIME_CONSTANTS / slow, np.pi * np.sqrt(m / k_SE_N_m))
+
+
+def decay_time_s(slow_rate_1_s, tolerance):
+    """Time (s) for an oscillation decaying at ``slow_rate_1_s`` to fall from 2 to
+    ``tolerance`` (relative): ln(2 / tol) / rate."""
+    return np.log(2.0 / tolerance) / slow_rate_1_s
