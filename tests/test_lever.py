@@ -285,6 +285,14 @@ def test_known_answer_within_one_percent_and_inside_its_intervals(gms1):
         assert comp.loc[q, "truth_inside_ci"], q
         assert comp.loc[q, "structure_trusted"], q
     assert out["fit"]["success"]
+    # the paper's damper parameters the fitted Hill constants imply (Eqs. 11-12, kappa_v = 0)
+    from qrmuscle.physics.theory import derive_pde_parameters
+
+    R, D = derive_pde_parameters(13.39, 2.678, 0.04158, 0.0)
+    st = out["structure"].set_index("parameter")
+    for q, truth in (("R_PDE", R), ("D_PDE_max_N_s_m", D)):
+        assert st.loc[q, "estimate"] == pytest.approx(truth, rel=1e-4), q
+        assert st.loc[q, "ci_low"] <= truth <= st.loc[q, "ci_high"], q
 
 
 def test_classic_stiffness_has_the_traditional_bias_that_kappa_v_explains(gms1):

@@ -259,7 +259,7 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
            "sigma_N": sigma, "rss_N2": rss, "correlation_factor": infl,
            "aic": n * math.log(rss / n) + 2 * k if finite else float("nan"),
            "options": options, "runs": runs, "n_calls": prob.n_calls, "finite": finite,
-           "sensitivity": np.linalg.norm(J, axis=0)}
+           "sensitivity": np.linalg.norm(J, axis=0), "cov_ln": cov}
     out["k_SE_at_Fmax_N_m"] = est["k_SE_at_Fmax_N_m"]
     return out
 
@@ -325,6 +325,33 @@ def profile_interval(prob, res, j, lo, hi, cov, scale):
     return edges[0], edges[1]
 
 
+def derived_rows(fit, trusted_fit, reasons):
+    """The paper's damper parameters implied by the fitted Hill constants (Eqs. 11-12 with
+    kappa_v = 0): R_PDE = A / (A + F_max), D_PDE,max = (A + F_max) / B, with Wald intervals by
+    the delta method in ln(theta) (their profiles would cost a refit each)."""
+    names, est, cov = fit["names"], fit["estimate"], fit["cov_ln"]
+    if cov is None or not {"F_max_N", "hill_A_N", "hill_B_m_s"} <= set(names):
+        return []
+    A, F, B = est["hill_A_N"], est["F_max_N"], est["hill_B_m_s"]
+    iA, iF, iB = (names.index(n) for n in ("hill_A_N", "F_max_N", "hill_B_m_s"))
+    out = []
+    for n, value, grad in (
+            ("R_PDE", A / (A + F), {iA: 1.0 - A / (A + F), iF: -F / (A + F)}),  # Eq. 11
+            ("D_PDE_max_N_s_m", (A + F) / B, {iA: A / (A + F), iF: F / (A + F), iB: -1.0})):
+        g = np.zeros(len(names))
+        for i, v in grad.items():
+            g[i] = v
+        se_ln = float(np.sqrt(max(g @ cov @ g, 0.0)))
+        det = bool(se_ln < 0.5)
+        out.append({"parameter": n, "estimate": value, "stderr": value * se_ln,
+                    "ci_low": value * math.exp(-Z95 * se_ln),
+                    "ci_high": value * math.exp(Z95 * se_ln), "ci_method": "wald (Eqs. 11-12)",
+                    "determined": det, "trusted": bool(trusted_fit and det),
+                    "reason": "; ".join(reasons + ([] if det else [
+                        "not determined by the data (standard error > 50 %)"]))})
+    return out
+
+
 def structure_table(fit, ds, reasons_extra=()):
     """structure.parquet rows: parameter, estimate, stderr, ci_low, ci_high, determined,
     trusted, reason, ci_method."""
@@ -358,6 +385,7 @@ def structure_table(fit, ds, reasons_extra=()):
         rows.append({"parameter": n, "estimate": est, "stderr": se, "ci_low": lo,
                      "ci_high": hi, "ci_method": how, "determined": determined,
                      "trusted": bool(ok), "reason": "; ".join(why)})
+    rows += derived_rows(fit, trusted_fit, reasons)
     for n, v in ds.fixed.items():
         rows.append({"parameter": n, "estimate": v, "stderr": 0.0, "ci_low": v, "ci_high": v,
                      "ci_method": "fixed", "determined": False, "trusted": False,
