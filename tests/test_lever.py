@@ -481,3 +481,44 @@ def test_docs_real_muscle_tables_are_the_analysis(gms1, gme1, tmp_path):
     doc = (REPO / "docs" / "real_muscle.md").read_text()
     m = doc.split("<!-- real-muscle-tables:begin -->\n")[1].split("<!-- real-muscle-tables:end")
     assert m[0].strip() == tables(tmp_path).strip()
+
+
+# --- any muscle: a mouse and a human lever dataset of the model itself ----------------------------
+
+
+MUSCLES = {  # F_max, Hill A, B, SE stiffness at F_max, lengths: a mouse EDL and a human-sized one
+    "mouse_edl": dict(F_max_N=0.4, hill_A_N=0.1, hill_B_m_s=0.05, k_SE_at_Fmax_N_m=400.0,
+                      l_SE0_m=0.004, l_CE_opt_m=0.006, w=0.5, k_PE_N_m2=2e3, l_PE0_m=0.0065,
+                      tau_act_s=0.02, tau_deact_s=0.03),
+    "human_gm": dict(F_max_N=1500.0, hill_A_N=450.0, hill_B_m_s=0.3, k_SE_at_Fmax_N_m=1.5e5,
+                     l_SE0_m=0.3, l_CE_opt_m=0.055, w=0.5, k_PE_N_m2=5e5, l_PE0_m=0.06,
+                     tau_act_s=0.04, tau_deact_s=0.05),
+}
+
+
+@pytest.mark.parametrize("muscle", sorted(MUSCLES))
+def test_any_muscle_lever_dataset_recovers_its_known_answer(muscle, tmp_path):
+    """The same reading, windows and fit on a mouse's and a human's lever trials of the model
+    (quadratic SE, parabola, PE, first-order activation, the paper's damper; 2 kHz, force
+    noise 0.1 % of F_max): every headline quantity within 1 % of its truth."""
+    theta = MUSCLES[muscle]
+    options = lm.Options(se="quadratic", force_length="parabola", pe="quadratic",
+                         activation="first_order", damper="paper", eccentric="damper")
+    trials = lf.synthetic_trials(theta, options, noise_N=1e-3 * theta["F_max_N"],
+                                 rng=np.random.default_rng(7))
+    folder = tmp_path / muscle
+    folder.mkdir()
+    runs = []
+    for name, df in trials.items():
+        df.to_csv(folder / name, index=False)
+        runs.append({"file": name, "protocol": name.split("_", 1)[1][:-4]})
+    meta = {"description": f"synthetic {muscle}", "source": "lever_fit.synthetic_trials",
+            "kind": "lever", "stim_threshold": 0.5,
+            "columns": {"time_s": "time_s", "length_m": "length_m", "force_N": "force_N",
+                        "stim": "stim"},
+            "model": {k: getattr(options, k) for k in lm.CHOICES}, "runs": runs}
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    ds = load_dataset(folder)
+    est = _fit(ds)["estimate"]
+    for q in lf.HEADLINE:
+        assert est[q] == pytest.approx(theta[q], rel=0.01), (muscle, q, est[q], theta[q])

@@ -33,7 +33,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from ..data.lever import PRE_ONSET_S
+from ..data.lever import PRE_ONSET_S, STEP_MIN
 from ..protocols import lever as lm
 
 FIT_NAMES = lm.FIT_NAMES
@@ -475,17 +475,31 @@ def classic(ds, F_max_N=None):
                       "F_post_N": r.F_N[q0:q1].mean(), "L_pre_m": r.L_m[p0:p1].mean(),
                       "L_post_m": r.L_m[q0:q1].mean(), "i_pre": p0, "i_post": q0})
     steps = pd.DataFrame(steps)
-    dL = (steps["L_pre_m"] - steps["L_post_m"]).to_numpy()
+    # a step the windows did not catch (the tetanus's force too low to hold the release, the
+    # step outside its half-maximum part) is flagged and left out, never a NaN stiffness
+    dL_all = (steps["L_pre_m"] - steps["L_post_m"]).to_numpy()
+    caught = dL_all > 0.5 * STEP_MIN * steps["L_pre_m"].to_numpy()
+    steps["used"] = caught
+    steps["reason"] = np.where(caught, "", "no length step between the windows (the step lies "
+                               "outside the tetanus's half-maximum force)")
+    if not caught.any():
+        raise ValueError(f"dataset '{ds.name}': no quick release's step was caught by the "
+                         f"classic windows")
+    use = steps["used"].to_numpy()
+    dL = dL_all[use]
     if quad:  # sqrt(F_pre) - sqrt(F_post) = sqrt(k) |dL| (F = k (l - l0)^2)
-        dy = np.sqrt(steps["F_pre_N"].clip(lower=0)) - np.sqrt(steps["F_post_N"].clip(lower=0))
+        dy_all = (np.sqrt(steps["F_pre_N"].clip(lower=0))
+                  - np.sqrt(steps["F_post_N"].clip(lower=0))).to_numpy()
     else:
-        dy = steps["F_pre_N"] - steps["F_post_N"]
-    dy = dy.to_numpy()
-    steps["k_trad_N_m"] = (dy / dL) ** 2 if quad else dy / dL
+        dy_all = (steps["F_pre_N"] - steps["F_post_N"]).to_numpy()
+    k_i = np.full(len(steps), np.nan)
+    k_i[use] = (dy_all[use] / dL) ** 2 if quad else dy_all[use] / dL
+    steps["k_trad_N_m"] = k_i
+    dy = dy_all[use]
     slope = float(np.sum(dy * dL) / np.sum(dL * dL))
     k_law = slope ** 2 if quad else slope
     # force-length: the isometric plateaus before the steps (parabola in MTC length)
-    Lp, Fp = steps["L_pre_m"].to_numpy(), steps["F_pre_N"].to_numpy()
+    Lp, Fp = steps["L_pre_m"].to_numpy()[use], steps["F_pre_N"].to_numpy()[use]
     pars = Parameters()
     i_top = int(np.argmax(Fp))
     pars.add("F_max", value=float(Fp.max()), min=0.0)
@@ -565,6 +579,7 @@ def start_values(ds, cl_rows, steps):
 
 
 def _fl_width(steps, F_max, L_opt):
+    steps = steps[steps["used"]]
     Lp, Fp = steps["L_pre_m"].to_numpy(), steps["F_pre_N"].to_numpy()
     frac = np.clip(1 - Fp / F_max, 1e-6, None)
     W = np.abs(Lp - L_opt) / np.sqrt(frac)
@@ -579,7 +594,8 @@ def step_kappa(fit, ds, steps, k_SE_classic):
     """Per quick release: the CE's and the SE's share of the step from the fitted structure
     (kappa_v = Delta l_SE / Delta L_MTC between the classic windows), and the traditional
     stiffness that share implies (kappa_v x the structure's), beside the classic one."""
-    qr = [r for r in ds.fitted() if r.protocol == "quick_release"]
+    used = set(steps.loc[steps["used"], "file"])
+    qr = [r for r in ds.fitted() if r.protocol == "quick_release" and r.file in used]
     runs = Runs(qr, "fit")
     P = kernel_params(fit["estimate"], fit["options"])
     _, lce = runs.simulate(P, fit["options"])
@@ -753,3 +769,55 @@ def model_row(fit, label, preds):
     for prot, g in preds.groupby("protocol"):
         row[f"rmse_pct_{prot}"] = float(g["rmse_pct_Fmax"].mean())
     return row
+
+
+# --- known-answer lever trials of any muscle ----------------------------------------------------
+
+
+def synthetic_trials(theta, options, rate_Hz=2000.0, step_fraction=0.005, n_qr=6, n_sr=6,
+                     n_isom=4, noise_N=0.0, rng=None):
+    """Lever trials of the model itself with parameters ``theta`` (named, SI), scaled to the
+    muscle: stimulation from 0.1 s to 0.4 s; quick releases at MTC lengths around the optimum
+    (+-15 % of l_CE,opt) with a 10 ms step of ``step_fraction`` of the MTC length at 0.3 s;
+    step-ramps from the optimum, ramps from 0.31 s to the stimulation's end at 10-100 % of
+    min(0.9 v_max, 0.6 l_CE,opt / 0.09 s) (v_max = B F_max / A, Eq. 7);
+    isometric tetani of 35-95 ms; ``noise_N`` white force noise from ``rng``.  Returns
+    {file name: DataFrame(time_s, length_m, stim, force_N)}, protocols in the names."""
+    quad = options.se == "quadratic"
+    k = lm.se_k_from_stiffness(theta["k_SE_at_Fmax_N_m"], theta["F_max_N"], quad)
+    L_opt = theta.get("l_CE_opt_m", 0.0) + lm.se_length_m(theta["F_max_N"], k,
+                                                          theta["l_SE0_m"], quad)
+    l_opt = theta.get("l_CE_opt_m", 0.2 * L_opt)
+    v0 = theta["hill_B_m_s"] * theta["F_max_N"] / theta["hill_A_N"]  # |v| at F = 0 (Eq. 7)
+    dt = 1.0 / rate_Hz
+    t = np.arange(int(round(0.5 * rate_Hz))) * dt
+    stim = ((t >= 0.1) & (t < 0.4)).astype(float)
+    step = np.clip((t - 0.3) / 0.01, 0.0, 1.0)
+    courses = {}
+    for i, f in enumerate(np.linspace(-0.15, 0.15, n_qr)):
+        L0 = L_opt + f * l_opt
+        courses[f"QR{i + 1:02d}"] = ("quick_release", L0 - step_fraction * L0 * step, stim)
+    v_cap = min(0.9 * v0, 0.6 * l_opt / 0.09)  # a ramp shortens the CE by <= 0.6 l_opt
+    for i, frac in enumerate(np.linspace(0.1, 1.0, n_sr)):
+        L0 = L_opt + 0.05 * l_opt
+        ramp = np.clip(np.minimum(t, 0.4) - 0.31, 0.0, None) * frac * v_cap  # held after 0.4 s
+        courses[f"SR{i + 1:02d}"] = ("step_ramp", L0 - 0.5 * step_fraction * L0 * step - ramp,
+                                     stim)
+    for i, dur in enumerate(np.linspace(0.035, 0.095, n_isom)):
+        L0 = L_opt + (i - n_isom / 2) * 0.1 * l_opt
+        s = ((t >= 0.1) & (t < 0.1 + dur)).astype(float)
+        courses[f"ISOM{i + 1:02d}"] = ("isometric", np.full(t.size, L0), s)
+    names = list(courses)
+    inp = lm.Inputs.from_runs([courses[n][1] for n in names], [courses[n][2] for n in names],
+                              [dt] * len(names))
+    P = np.repeat(kernel_params(theta, options)[None], len(names), axis=0)
+    F, _ = lm.simulate(P, options, inp, np.arange(len(names)), 0, t.size - 1,
+                       substeps=4 * SUBSTEPS)
+    out = {}
+    for j, n in enumerate(names):
+        f = F[j, : t.size]
+        if noise_N:
+            f = f + rng.normal(0.0, noise_N, t.size)
+        out[f"{n}_{courses[n][0]}.csv"] = pd.DataFrame(
+            {"time_s": t, "length_m": courses[n][1], "stim": courses[n][2], "force_N": f})
+    return out
