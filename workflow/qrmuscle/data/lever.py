@@ -100,10 +100,6 @@ class LeverDataset:
         return [r for r in self.runs if r.fit]
 
 
-def _err(name, file, what, key=None, column=None, row=None):
-    fail(name, file, what, column=column, row=row, key=key)
-
-
 def stim_trains(t_s, on_mask):
     """Trains of pulses ((t_on, t_off), ...): a new train where a gap exceeds the median
     pulse width; t_off at the last pulse's falling edge (the first sample back below)."""
@@ -152,14 +148,14 @@ def _read_table(name, folder, file, meta):
     (a lever records its own position, not the MTC length).  Returns (table, protocol array)."""
     path = folder / file
     if not path.is_file():
-        _err(name, file, f"run file does not exist (looked for {path})")
+        fail(name, file, f"run file does not exist (looked for {path})")
     cols = meta["columns"]
     if labfiles.is_ddf(path):
         try:
             rf = labfiles.read_run(path, cols, meta["units"], meta["ddf_offset_sign"],
                                    file=file)
         except labfiles.LabFileError as e:
-            _err(name, file, e.what, column=e.column_label, row=e.row,
+            fail(name, file, e.what, column=e.column_label, row=e.row,
                  key=f"'{e.key}'" if e.key else None)
         df, parray = rf.data, rf.protocol_array
     else:
@@ -169,18 +165,18 @@ def _read_table(name, folder, file, meta):
                 raw = gzip.decompress(raw)
             df = pd.read_csv(io.BytesIO(raw), sep=meta["delimiter"], skipinitialspace=True)
         except (OSError, EOFError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as e:
-            _err(name, file, f"cannot read the file: {e}")
+            fail(name, file, f"cannot read the file: {e}")
         df.columns = [str(c).strip() for c in df.columns]
         out = {}
         for contract in COLUMNS:
             col = cols[contract]
             if col not in df.columns:
-                _err(name, file, f"missing: the header has {list(df.columns)}",
+                fail(name, file, f"missing: the header has {list(df.columns)}",
                      column=f"'{col}' ({contract})")
             x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
             bad = np.nonzero(~np.isfinite(x))[0]
             if bad.size:
-                _err(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
+                fail(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
                      column=f"'{col}' ({contract})", row=int(bad[0]) + 1)
             unit = meta["units"].get(contract)
             if unit is not None and contract not in labfiles.UNITLESS:
@@ -202,14 +198,14 @@ def _check_protocol(name, file, protocol, t, L, i0, i1):
     if protocol == "isometric":
         if abs(net) > 0.5 * STEP_MIN * L_ref or dev.max() > ISOMETRIC_MAX * L_ref:
             j = i0 + int(np.argmax(dev))
-            _err(name, file, f"protocol isometric, but the length ends {net * 1e3:.3g} mm "
+            fail(name, file, f"protocol isometric, but the length ends {net * 1e3:.3g} mm "
                  f"shorter than at the stimulation's onset (at most {0.5 * STEP_MIN:.2%} of "
                  f"{L_ref * 1e3:.4g} mm) or moves by {dev.max() * 1e3:.3g} mm (at most "
                  f"{ISOMETRIC_MAX:.1%}; a lever yields a little under force)",
                  column="length_m", row=j + 1)
     elif protocol in ("quick_release", "step_ramp"):
         if net <= STEP_MIN * L_ref:
-            _err(name, file, f"protocol {protocol}, but the length shortens by only "
+            fail(name, file, f"protocol {protocol}, but the length shortens by only "
                  f"{net * 1e3:.3g} mm (at most {STEP_MIN:.2%} of {L_ref * 1e3:.4g} mm) "
                  f"over the stimulation: no length step", column="length_m", row=i0 + 1)
         # a step is fast: most of the shortening happens within STEP_TIME_S
@@ -217,11 +213,11 @@ def _check_protocol(name, file, protocol, t, L, i0, i1):
         fast = float(np.max(seg[:-n] - seg[n:])) if seg.size > n else short
         k = i0 + int(np.argmax(seg[:-n] - seg[n:])) if seg.size > n else i0
         if protocol == "quick_release" and fast < 0.5 * short:
-            _err(name, file, f"protocol quick_release, but only {fast * 1e3:.3g} mm of its "
+            fail(name, file, f"protocol quick_release, but only {fast * 1e3:.3g} mm of its "
                  f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms: a "
                  f"ramp, not a step (protocol step_ramp?)", column="length_m", row=k + 1)
         if protocol == "step_ramp" and fast >= 0.5 * short:
-            _err(name, file, f"protocol step_ramp, but {fast * 1e3:.3g} mm of its "
+            fail(name, file, f"protocol step_ramp, but {fast * 1e3:.3g} mm of its "
                  f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms and "
                  f"the length then stays: a quick release, not a ramp (protocol "
                  f"quick_release?)", column="length_m", row=k + 1)
@@ -234,50 +230,50 @@ def _read_run(name, folder, spec, meta):
     t = cols["time_s"]
     tl = f"'{meta['columns']['time_s']}' (time_s)"
     if t.size < 10:
-        _err(name, file, f"{t.size} samples; a lever run needs at least 10", column=tl)
+        fail(name, file, f"{t.size} samples; a lever run needs at least 10", column=tl)
     dt = np.diff(t)
     if np.any(dt <= 0):
         r = int(np.nonzero(dt <= 0)[0][0]) + 2
-        _err(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
+        fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
              f"{t[r - 2]!r} s", column=tl, row=r)
     med = float(np.median(dt))
     off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
     if off.size:
         r = int(off[0]) + 2
-        _err(name, file, f"lever runs must be sampled uniformly (the simulation steps on the "
+        fail(name, file, f"lever runs must be sampled uniformly (the simulation steps on the "
              f"samples): interval {dt[off[0]]:.6g} s differs from the median {med:.6g} s by "
              f"more than {SAMPLING_TOLERANCE:.0%}", column=tl, row=r)
     L, F, s = cols["length_m"], cols["force_N"], cols["stim"]
     if np.any(L <= 0):
         r = int(np.nonzero(L <= 0)[0][0]) + 1
-        _err(name, file, f"MTC length {L[r - 1]!r} m must be > 0", column="length_m", row=r)
+        fail(name, file, f"MTC length {L[r - 1]!r} m must be > 0", column="length_m", row=r)
     thr = meta["stim_threshold"]
     trains = stim_trains(t, s > thr)
     sl = f"'{meta['columns']['stim']}' (stim)"
     if not trains:
-        _err(name, file, f"no stimulation found: stim never exceeds stim_threshold = {thr} "
+        fail(name, file, f"no stimulation found: stim never exceeds stim_threshold = {thr} "
              f"(its maximum is {s.max():.6g})", column=sl)
     if trains[0][0] <= t[0]:
-        _err(name, file, "the stimulation is already on at the first sample: the passive state "
+        fail(name, file, "the stimulation is already on at the first sample: the passive state "
              "before it is needed", column=sl, row=1)
     win = error_window(t, protocol, trains)
     if win is None or win[1] - win[0] < 10:
         need = {"isometric": f"the stimulation's offset + {ISOMETRIC_TAIL_S} s",
                 "free": "the last stimulation's offset"}.get(protocol, "the stimulation's offset")
-        _err(name, file, f"the trial ends at t = {t[-1]:.6g} s, before its protocol "
+        fail(name, file, f"the trial ends at t = {t[-1]:.6g} s, before its protocol "
              f"{protocol}'s window ends ({need})", column=tl, row=t.size)
     n_sat = max(10, int(round(SATURATION_S / med)))
     run_len = _longest_run_at(F, F.max())
     if run_len >= n_sat:
         r = int(np.argmax(F == F.max())) + 1
-        _err(name, file, f"force saturated: its maximum {F.max():.6g} N repeats for {run_len} "
+        fail(name, file, f"force saturated: its maximum {F.max():.6g} N repeats for {run_len} "
              f"consecutive samples (at least {n_sat}, {SATURATION_S * 1e3:g} ms, means a "
              f"clipped amplifier or converter)", column=f"'{meta['columns']['force_N']}' "
              f"(force_N)", row=r)
     if protocol != "free":
         _check_protocol(name, file, protocol, t, L, *win)
     if parray and not any("stim" in " ".join(map(str, row)).lower() for row in parray):
-        _err(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
+        fail(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
              f"stimulation action (its rows: {[' '.join(map(str, r)) for r in parray]})")
     return LeverRun(file=file, protocol=protocol, fit=spec["fit"], t_s=t, L_m=L, F_N=F,
                     stim=s, trains=trains, window=win, protocol_array=tuple(parray))
@@ -296,157 +292,92 @@ def _check_meta(name, meta):
     cols = meta["columns"]
     check_columns(name, "lever", cols, COLUMNS)
     thr = meta["stim_threshold"]
-    trains = stim_trains(t, s > thr)
-    sl = f"'{meta['columns']['stim']}' (stim)"
-    if not trains:
-        _err(name, file, f"no stimulation found: stim never exceeds stim_threshold = {thr} "
-             f"(its maximum is {s.max():.6g})", column=sl)
-    if trains[0][0] <= t[0]:
-        _err(name, file, "the stimulation is already on at the first sample: the passive state "
-             "before it is needed", column=sl, row=1)
-    win = error_window(t, protocol, trains)
-    if win is None or win[1] - win[0] < 10:
-        need = {"isometric": f"the stimulation's offset + {ISOMETRIC_TAIL_S} s",
-                "free": "the last stimulation's offset"}.get(protocol, "the stimulation's offset")
-        _err(name, file, f"the trial ends at t = {t[-1]:.6g} s, before its protocol "
-             f"{protocol}'s window ends ({need})", column=tl, row=t.size)
-    n_sat = max(10, int(round(SATURATION_S / med)))
-    run_len = _longest_run_at(F, F.max())
-    if run_len >= n_sat:
-        r = int(np.argmax(F == F.max())) + 1
-        _err(name, file, f"force saturated: its maximum {F.max():.6g} N repeats for {run_len} "
-             f"consecutive samples (at least {n_sat}, {SATURATION_S * 1e3:g} ms, means a "
-             f"clipped amplifier or converter)", column=f"'{meta['columns']['force_N']}' "
-             f"(force_N)", row=r)
-    if protocol != "free":
-        _check_protocol(name, file, protocol, t, L, *win)
-    if parray and not any("stim" in " ".join(map(str, row)).lower() for row in parray):
-        _err(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
-             f"stimulation action (its rows: {[' '.join(map(str, r)) for r in parray]})")
-    return LeverRun(file=file, protocol=protocol, fit=spec["fit"], t_s=t, L_m=L, F_N=F,
-                    stim=s, trains=trains, window=win, protocol_array=tuple(parray))
-
-
-def _longest_run_at(x, v):
-    m = np.concatenate([[False], x == v, [False]])
-    d = np.diff(m.astype(np.int8))
-    a, b = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
-    return int((b - a).max()) if a.size else 0
-
-
-def _check_meta(name, meta):
-    Y = "dataset.yaml"
-    if not isinstance(meta, dict):
-        _err(name, Y, f"must be a mapping of keys, got {type(meta).__name__}")
-    unknown = sorted(set(meta) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
-    if unknown:
-        _err(name, Y, f"unknown key(s) {', '.join(map(repr, unknown))} for kind lever (valid: "
-             f"{', '.join(REQUIRED_KEYS + OPTIONAL_KEYS)})", key=f"'{unknown[0]}'")
-    for k in REQUIRED_KEYS:
-        if k not in meta:
-            _err(name, Y, f"required key '{k}' is missing", key=f"'{k}'")
-    for k in ("description", "source"):
-        if not isinstance(meta[k], str) or not meta[k].strip():
-            _err(name, Y, f"{k} must be a non-empty text, got {meta[k]!r}", key=f"'{k}'")
-    cols = meta["columns"]
-    if not isinstance(cols, dict):
-        _err(name, Y, "columns must map contract names to the files' column names",
-             key="'columns'")
-    for k in cols:
-        if k not in COLUMNS:
-            _err(name, Y, f"unknown contract column {k!r} for kind lever (valid: "
-                 f"{', '.join(COLUMNS)})", key=f"'columns.{k}'")
-    for k in COLUMNS:
-        if not isinstance(cols.get(k), str) or not cols[k].strip():
-            _err(name, Y, f"required contract column '{k}' of kind lever is not mapped to a "
-                 f"column name (got {cols.get(k)!r})", key=f"'columns.{k}'")
-    thr = meta["stim_threshold"]
     if not isinstance(thr, (int, float)) or isinstance(thr, bool) or not math.isfinite(thr):
-        _err(name, Y, f"stim_threshold = {thr!r} is not a finite number", key="'stim_threshold'")
+        fail(name, Y, f"stim_threshold = {thr!r} is not a finite number", key="'stim_threshold'")
     delim = meta.get("delimiter", ",")
     if not isinstance(delim, str) or len(delim) != 1:
-        _err(name, Y, f"delimiter must be one character, got {delim!r}", key="'delimiter'")
+        fail(name, Y, f"delimiter must be one character, got {delim!r}", key="'delimiter'")
     model = meta.get("model", {}) or {}
     if not isinstance(model, dict):
-        _err(name, Y, f"model must map choices to values, got {model!r}", key="'model'")
+        fail(name, Y, f"model must map choices to values, got {model!r}", key="'model'")
     for k, v in model.items():
         if k not in CHOICES:
-            _err(name, Y, f"unknown model choice {k!r} (valid: {', '.join(CHOICES)})",
+            fail(name, Y, f"unknown model choice {k!r} (valid: {', '.join(CHOICES)})",
                  key=f"'model.{k}'")
         if v not in CHOICES[k]:
-            _err(name, Y, f"model.{k} = {v!r} is not one of {', '.join(CHOICES[k])}",
+            fail(name, Y, f"model.{k} = {v!r} is not one of {', '.join(CHOICES[k])}",
                  key=f"'model.{k}'")
     options = Options(**model)
     variants = []
     for i, v in enumerate(meta.get("compare_models", []) or []):
         if not isinstance(v, dict) or any(k not in CHOICES or v[k] not in CHOICES[k] for k in v):
-            _err(name, Y, f"each compare_models entry is a mapping of model choices "
+            fail(name, Y, f"each compare_models entry is a mapping of model choices "
                  f"({', '.join(CHOICES)}) to their values, got {v!r}",
                  key=f"'compare_models[{i}]'")
         variants.append(Options(**{**model, **v}))
     fixed = meta.get("fixed", {}) or {}
     for k, v in fixed.items():
         if k not in FIXABLE:
-            _err(name, Y, f"unknown fixed parameter {k!r} (valid: {', '.join(FIXABLE)})",
+            fail(name, Y, f"unknown fixed parameter {k!r} (valid: {', '.join(FIXABLE)})",
                  key=f"'fixed.{k}'")
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
-            _err(name, Y, f"fixed.{k} = {v!r} must be a number > 0", key=f"'fixed.{k}'")
+            fail(name, Y, f"fixed.{k} = {v!r} must be a number > 0", key=f"'fixed.{k}'")
     runs = meta["runs"]
     if not isinstance(runs, list) or not runs:
-        _err(name, Y, f"runs must list the runs, got {runs!r}", key="'runs'")
+        fail(name, Y, f"runs must list the runs, got {runs!r}", key="'runs'")
     specs, seen = [], set()
     for i, r in enumerate(runs):
         key = f"'runs[{i}]'"
         if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
-            _err(name, Y, f"each run needs a file: {{file: ..., protocol: ...}}, got {r!r}",
+            fail(name, Y, f"each run needs a file: {{file: ..., protocol: ...}}, got {r!r}",
                  key=key)
         extra = sorted(set(r) - {"file", "protocol", "fit"})
         if extra:
-            _err(name, Y, f"unknown run key(s) {extra} (valid: file, protocol, fit)", key=key)
+            fail(name, Y, f"unknown run key(s) {extra} (valid: file, protocol, fit)", key=key)
         if r.get("protocol") not in PROTOCOLS:
-            _err(name, Y, f"run of file '{r['file']}': protocol {r.get('protocol')!r} is not "
+            fail(name, Y, f"run of file '{r['file']}': protocol {r.get('protocol')!r} is not "
                  f"one of {', '.join(PROTOCOLS)}", key=key)
         fit = r.get("fit", True)
         if not isinstance(fit, bool):
-            _err(name, Y, f"run of file '{r['file']}': fit must be true or false, got {fit!r}",
+            fail(name, Y, f"run of file '{r['file']}': fit must be true or false, got {fit!r}",
                  key=key)
         if r["file"] in seen:
-            _err(name, Y, f"file '{r['file']}' is listed twice", key=key)
+            fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
         seen.add(r["file"])
         specs.append({"file": r["file"], "protocol": r["protocol"], "fit": fit})
     fitted = [s for s in specs if s["fit"]]
     need = {"quick_release", "step_ramp"}
     have = {s["protocol"] for s in fitted}
     if not need <= have:
-        _err(name, Y, f"the structure fit needs fitted quick_release and step_ramp runs (the SE "
+        fail(name, Y, f"the structure fit needs fitted quick_release and step_ramp runs (the SE "
              f"from the steps, the Hill constants from the ramps); fitted protocols: "
              f"{sorted(have) or 'none'}", key="'runs'")
     ref = meta.get("reference", []) or []
     if not isinstance(ref, list):
-        _err(name, Y, "reference must be a list of {source: ..., quantity: value}",
+        fail(name, Y, "reference must be a list of {source: ..., quantity: value}",
              key="'reference'")
     for i, e in enumerate(ref):
         if not isinstance(e, dict) or not isinstance(e.get("source"), str):
-            _err(name, Y, f"reference entry needs a source text, got {e!r}",
+            fail(name, Y, f"reference entry needs a source text, got {e!r}",
                  key=f"'reference[{i}]'")
         for k, v in e.items():
             if k in ("source", "parameters", "rmse_pct_Fmax"):
                 continue
             if k not in REFERENCE_QUANTITIES:
-                _err(name, Y, f"unknown reference quantity {k!r} (valid: "
+                fail(name, Y, f"unknown reference quantity {k!r} (valid: "
                      f"{', '.join(REFERENCE_QUANTITIES)}, parameters)",
                      key=f"'reference[{i}].{k}'")
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
-                _err(name, Y, f"reference value {k} = {v!r} must be a number > 0",
+                fail(name, Y, f"reference value {k} = {v!r} must be a number > 0",
                      key=f"'reference[{i}].{k}'")
     try:
         units = labfiles.check_units(meta.get("units"), cols)
         sign = labfiles.check_offset_sign(meta.get("ddf_offset_sign"))
     except labfiles.LabFileError as e:
-        _err(name, Y, e.what, key=f"'{e.key}'" if e.key else "'units'")
+        fail(name, Y, e.what, key=f"'{e.key}'" if e.key else "'units'")
     off = meta.get("length_offset_m", 0.0)
     if not isinstance(off, (int, float)) or isinstance(off, bool) or not math.isfinite(off):
-        _err(name, Y, f"length_offset_m = {off!r} is not a finite number (m, added to the "
+        fail(name, Y, f"length_offset_m = {off!r} is not a finite number (m, added to the "
              f"recorded length)", key="'length_offset_m'")
     return {"units": units, "ddf_offset_sign": sign, "length_offset_m": float(off),
             "description": meta["description"].strip(), "source": meta["source"].strip(),
