@@ -15,7 +15,6 @@ import numpy as np
 import yaml
 
 from qrmuscle.rig import emulator as rig
-from qrmuscle.checks.config import rig_values
 from qrmuscle.protocols.build import geometry_from, muscle_from_row, parameters_row
 from qrmuscle.physics.theory import G_M_S2
 

@@ -14,7 +14,6 @@ import copy
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from qrmuscle.analysis import extract_recordings, fit
 from qrmuscle.physics import theory

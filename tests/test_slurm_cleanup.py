@@ -32,7 +32,6 @@ def _wait(cond, timeout_s):
 def test_watchdog_stops_the_marked_processes_when_its_parent_is_killed(tmp_path):
     mod = _module()
     marker = f"qrm-slurm-test-{uuid.uuid4().hex}"
-    env = dict(os.environ, QRM_SLURM_CHECK=marker)
     # a stand-in for the check: it starts the watchdog, then two 'daemons' (one ignores
     # SIGTERM, as the plugin's Snakemake may), each in its own session like the real ones
     check = subprocess.Popen([sys.executable, "-c", f"""

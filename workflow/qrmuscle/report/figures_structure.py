@@ -98,7 +98,7 @@ def _panel_trajectories(ax, out, curves, points, theta, F_max_N, norm, qrm):
 
 def _panel_force_or_residuals(ax, out, curves, points, norm):
     """(b) force over time (time-less data: the model's weighted v(F) residuals)."""
-    problem, theta = out["problem"], out["theta"]
+    problem = out["problem"]
     if problem.mode == "time":
         for r in out["runs"]:
             ax.plot(r.t, r.channels["force_N"][0], ".", ms=1.5, color=MASS_CMAP(norm(r.load)),
