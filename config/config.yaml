@@ -149,7 +149,7 @@ beyond:                   # studies beyond the paper (docs/beyond.md); larger gr
     noise_time_s: 0.001   # sd of t_vmax noise (one 1 kHz sample)
     start_factors: [1.3, 0.8, 1.3]  # fits start at true value x factor (D, R, k_SE)
     bound_factors: [0.2, 5.0]  # fit bounds: true value x [lo, hi] (D, R, k_SE); R_PDE's upper bound clipped at 0.999
-    max_nfev: 10          # lmfit residual evaluations per fit (a handful: cheap default)
+    max_iterations: 30    # batched Levenberg-Marquardt calls per fit (converged fits stop earlier)
     rel_stderr_max: 0.5   # identifiable: finite stderr below 50 % of the estimate
   design:                 # one factor at a time around the calibrated rig (hw.rig); in `all`
     t_release_time_scales: 6.2  # release after 6.2 x D_PDE,max / k_SE (rat: 1.0 s; paper: 3 s); the rig's force is then 0.03 % below its plateau (1.2 % at 0.5 x k_SE)

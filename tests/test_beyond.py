@@ -133,12 +133,12 @@ def test_noise_free_data_recover_the_parameters(exact_observations, experiment):
 
 
 def test_unconverged_fit_reports_nothing_identifiable(exact_observations):
-    """A fit stopped by max_nfev is not a result: not trusted, k_SE not identifiable, though
+    """A fit stopped by max_iterations is not a result: not trusted, k_SE not identifiable, though
     its local stderr may look small (issue 10 item 6)."""
     P = idf.Problem(MUSCLE, Geometry(), Solver(), PROTOCOL, exact_observations["qrm"])
     rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 2, 0.5)
     assert not res["success"] and not res["trusted"] and not res["converged"]
-    assert "did not converge" in res["trust_reason"] and "max_nfev = 2" in res["reason"]
+    assert "did not converge" in res["trust_reason"] and "within 2 batched calls" in res["reason"]
     assert not any(r["identifiable"] for r in rows)
     rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 40, 0.5)
     assert res["trusted"] and res["dof"] == len(P.obs) - 3 and res["at_bound"] == ""

@@ -84,7 +84,7 @@ def test_beyond_results_config_values_are_the_config():
     enc = des["factors"]["encoder_counts_per_rev"]
     for text in (f"{1000 * idf['noise_velocity_m_s']:g} mm/s velocity noise",
                  f"bounds ×{lo:g} … ×{hi:g} about the truth",
-                 f"(`max_nfev: {idf['max_nfev']}`)",
+                 f"(`max_iterations: {idf['max_iterations']}`)",
                  f"default grid, {des['repeats']} repeats",
                  f"at {', '.join(f'{f:g}' for f in friction)}× the calibrated friction",
                  f"nominal {muscle_pde_parameters(cfg, M)[1]:.1f}",

@@ -33,7 +33,7 @@ beyond:
     qrf_repeats: 1
     qrm_weight_fractions: [0.0981, 0.3924]
     qrm_repeats: 1
-    max_nfev: 8
+    max_iterations: 30
   design:
     qrf_steps: 3
     qrm_weight_fractions: [0.0981, 0.3924, 0.6867]

@@ -231,7 +231,7 @@ properties:
         additionalProperties: false
         required: [seed, qrf_steps, qrf_repeats, qrm_weight_fractions, qrm_repeats,
                    qrm_t_max_time_scales, noise_velocity_m_s, noise_time_s, start_factors,
-                   bound_factors, max_nfev, rel_stderr_max]
+                   bound_factors, max_iterations, rel_stderr_max]
         properties:
           seed: {type: integer, minimum: 0}
           qrf_steps: {type: integer, minimum: 1}
@@ -255,7 +255,7 @@ properties:
             maxItems: 2
             description: fit bounds as factors of the true values [lo < 1 < hi]
             items: {type: number, exclusiveMinimum: 0}
-          max_nfev: {type: integer, minimum: 1}
+          max_iterations: {type: integer, minimum: 1}
           rel_stderr_max: {type: number, exclusiveMinimum: 0}
       design: {$ref: "#/$defs/design_study"}
       design_full: {$ref: "#/$defs/design_study"}

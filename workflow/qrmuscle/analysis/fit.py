@@ -27,14 +27,16 @@ def at_bound_names(values_bounds, rel=AT_BOUND_REL) -> str:
     return ";".join(names)
 
 
-def fit_quality(success, values_bounds, n_points, n_free, r_squared, r_squared_min):
+def fit_quality(success, values_bounds, n_points, n_free, r_squared, r_squared_min,
+                at_bound_rel=AT_BOUND_REL):
     """Whether a fit is a result (issue 10): lmfit success, no parameter at a bound, at least
-    one degree of freedom and R^2 above ``r_squared_min``.
+    one degree of freedom and R^2 above ``r_squared_min``; ``at_bound_rel``: how close to a
+    bound (relative) counts as at it.
 
     Returns {at_bound, dof, trusted, trust_reason}; ``trust_reason`` names every failed
     condition ("" for a trusted fit), so tables and figures can say why instead of a number.
     """
-    at_bound = at_bound_names(values_bounds)
+    at_bound = at_bound_names(values_bounds, at_bound_rel)
     dof = int(n_points) - int(n_free)
     reasons = []
     if not success:

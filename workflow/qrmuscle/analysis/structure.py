@@ -513,19 +513,18 @@ def _jac_log(problem, theta, idx):
 
 
 def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
-    """Least squares of the varied parameters in ln theta: Levenberg-Marquardt whose trial
-    steps are lanes of one batched call (with their forward-difference Jacobians): the LM
-    step at damping lambda and 10 lambda and the former lengthened x3 and x9 (a line search:
-    for a model that misfits the data, Gauss-Newton steps are much too short and plain LM
-    creeps; lmfit's trust region needed more than 25 sequential evaluations for the rig
-    example).  The best trial that lowers chi^2 is taken.  Converged (``success``) when the
-    Gauss-Newton model predicts a decrease of chi^2 below FIT_CHI_TOL of the reduced chi^2
-    (below 0.3 % of the profile threshold 3.84); no more than ``max_iter`` calls."""
+    """Least squares of the varied parameters in ln theta: ``least_squares.batched_lm``, the
+    batched Levenberg-Marquardt with a line search (its trial steps and their Jacobians are
+    lanes of one batched call; lmfit's trust region needed more than 25 sequential
+    evaluations for the rig example).  Converged (``success``) when the Gauss-Newton model
+    predicts a decrease of chi^2 below FIT_CHI_TOL of the reduced chi^2 (below 0.3 % of the
+    profile threshold 3.84); no more than ``max_iter`` calls."""
+    from ..numerics.least_squares import NonFiniteStart, batched_lm
+
     idx = [j for j in range(4) if vary[j]]
     lo = np.log([bounds[n][0] for n in PARAMETERS])[idx] + 1e-9
     hi = np.log([bounds[n][1] for n in PARAMETERS])[idx] - 1e-9
-    nf = len(idx)
-    dof = max(problem.n_obs - nf - problem.n_nuisance, 1)
+    dof = problem.n_obs - len(idx) - problem.n_nuisance
     base = np.asarray(theta0, dtype=float).copy()
 
     def theta_of(x):
@@ -533,41 +532,14 @@ def fit(problem, theta0, vary, bounds, max_iter=FIT_MAX_ITER):
         th[:, idx] = np.exp(x)
         return th
 
-    def evaluate(xs):  # trial points and their Jacobian lanes: one batched call
-        sets = [theta_of(xs)] + [theta_of(xs + REL_STEP * np.eye(nf)[a]) for a in range(nf)]
-        r = problem.residuals(np.stack(sets, axis=1).reshape(-1, 4)).reshape(
-            xs.shape[0], nf + 1, -1)
-        J = (r[:, 1:] - r[:, :1]) / REL_STEP  # (trials, nf, n_obs)
-        return r[:, 0], np.swapaxes(J, 1, 2)
-
-    x = np.clip(np.log(base[idx]), lo, hi)
-    r, J = (a[0] for a in evaluate(x[None]))
-    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
-        raise StructureError("the residuals or their Jacobian at the fit's start are not "
-                             "finite: no fit")
-    chi, lam, calls, success = float(r @ r), 1e-3, 1, False
-    while calls < max_iter:
-        H, g = J.T @ J, J.T @ r
-        D = np.diag(np.diag(H) + 1e-12)
-        gn = -np.linalg.solve(H + lam * D, g)
-        if -(2.0 * g @ gn + gn @ H @ gn) <= FIT_CHI_TOL * chi / dof:
-            success = True
-            break
-        trials = [gn, 3.0 * gn, 9.0 * gn, -np.linalg.solve(H + 10.0 * lam * D, g)]
-        xs = np.clip(x + np.array(trials), lo, hi)
-        rt, Jt = evaluate(xs)
-        calls += 1
-        ct = np.sum(rt**2, axis=1)
-        ct[~(np.isfinite(ct) & np.all(np.isfinite(Jt), axis=(1, 2)))] = np.inf  # rejected
-        best = int(np.argmin(ct))
-        if ct[best] < chi:
-            x, r, J, chi = xs[best], rt[best], Jt[best], float(ct[best])
-            lam = lam * 10.0 if best == 3 else max(lam / 3.0, 1e-9)
-        else:
-            lam *= 100.0
-    est = theta_of(x[None])[0]
-    return {"estimate": est, "idx": idx, "r": r, "J_log": J, "chisqr": chi,
-            "success": success, "nfev": calls}
+    try:
+        out = batched_lm(lambda X: problem.residuals(theta_of(X)), np.log(base[idx]), lo, hi,
+                         dof, max_iter, FIT_CHI_TOL, REL_STEP)
+    except NonFiniteStart as e:
+        raise StructureError(str(e)) from None
+    est = theta_of(out["x"][None])[0]
+    return {"estimate": est, "idx": idx, "r": out["r"], "J_log": out["J"],
+            "chisqr": out["chisqr"], "success": out["success"], "nfev": out["nfev"]}
 
 
 def correlation_factor(problem, r, max_lag=20):

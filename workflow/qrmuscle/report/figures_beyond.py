@@ -79,7 +79,9 @@ VIEW = (-1.0, 4.0)
 def fig9_identifiability(table):
     """Fig. 9: 2-sigma confidence ellipses of the fitted parameters (relative to the true
     values) for each experiment; a parameter an experiment cannot see is drawn as a band
-    spanning the whole axis.  Top: simulated data; bottom: emulated hardware."""
+    spanning the whole axis; a fit that did not converge is named "not converged" (no
+    estimate drawn), one that converged but is not trusted (``fit.fit_quality``: at a bound,
+    R^2) says why in its label.  Top: simulated data; bottom: emulated hardware."""
     sources = [s for s in ("sim", "hw") if any(table["data"].str.startswith(s + "_"))]
     fig, axes = plt.subplots(len(sources), 3, figsize=(11, 3.6 * len(sources)), squeeze=False)
     for row, src in enumerate(sources):
@@ -95,6 +97,13 @@ def fig9_identifiability(table):
                 sa, sb = ra["stderr"] / ra["true_value"], rb["stderr"] / rb["true_value"]
                 lab = {"qrf": "QR$_F$", "qrm": "QR$_M$", "both": "QR$_F$ + QR$_M$"}[exp]
                 lab = f"{src}: {lab}"
+                if "converged" in t.columns and not bool(t["converged"].all()):
+                    # a flagged row: no estimate, no region, the figure says so
+                    notes.append(f"{lab}: not converged ({t['reason'].iloc[0]})")
+                    ax.plot([], [], "x", color=colour, label=f"{lab}: not converged")
+                    continue
+                if "trusted" in t.columns and not bool(t["trusted"].all()):
+                    lab = f"{lab} (not trusted: {t['trust_reason'].iloc[0]})"
                 half = (2 * sa if np.isfinite(sa) else np.inf, 2 * sb if np.isfinite(sb) else np.inf)
                 if np.isfinite(xa) and np.isfinite(xb) and max(half) > OFF_SCALE:
                     notes.append(f"{lab}: 2$\\sigma$ = $\\pm${half[0]:.2g}, $\\pm${half[1]:.2g} (off scale)")

@@ -39,8 +39,13 @@ def beyond_numbers(muscle_dir) -> dict[str, str]:
         for lab, p in (("D", "D_PDE_max_N_s_m"), ("R", "R_PDE"), ("k_SE", "k_SE_N_m")))
     hq = _row(idf, "hw_qrf", "D_PDE_max_N_s_m")
     out["hw_qrf"] = f"D {hq['estimate']:.0f} N·s/m ({100 * hq['rel_error']:+.0f} %)"
-    out["untrusted"] = ", ".join(sorted(
-        s for s in idf["data"].unique() if not idf[idf["data"] == s]["trusted"].all()))
+    per = idf.groupby("data", sort=True).first()
+    out["untrusted"] = ", ".join(f"{s} ({r.trust_reason})" for s, r in per.iterrows()
+                                 if not r.trusted)
+    conv = per["converged"].astype(bool)
+    out["fit_convergence"] = (f"{int(conv.sum())} of {len(per)} fits converged, in "
+                              f"{int(per['evaluations'].min())}–{int(per['evaluations'].max())} "
+                              "batched calls")
     qf = des[des["dataset"] == "hw_qrf"]
 
     def dfit(factor, value):

@@ -1,7 +1,7 @@
 """Can quick-release experiments reveal the muscle structure?  Simulation-in-the-loop fits.
 
-The model's structural parameters theta = (D_PDE,max, R_PDE, k_SE) are fitted (lmfit, trust
-region least squares) to observables by running the model's own protocols inside the fit:
+The model's structural parameters theta = (D_PDE,max, R_PDE, k_SE) are fitted (the structure
+fit's batched Levenberg-Marquardt, ``least_squares.batched_lm``) to observables by running the model's own protocols inside the fit:
 
 * QR_F: the CE velocity ``t_eval_s`` after release against each force (Eqs. 13, 14);
 * QR_M: per mass, the peak shortening velocity v_max and its time t_vmax after release
@@ -169,7 +169,7 @@ def covariance_summary(J, redchi, vary):
     """Standard errors and correlations (3 x 3, NaN for fixed parameters) from the Jacobian
     J (n_obs, n_varied) of the weighted residuals at the estimate: cov = (J^T J)^-1 * redchi
     (lmfit's scaling).  Computed here, not taken from lmfit, so that a parameter that ends
-    at a bound or a fit stopped by max_nfev still gets its local confidence region;
+    at a bound or a fit stopped by max_iterations still gets its local confidence region;
     a singular J^T J gives NaN."""
     vi = [j for j, v in enumerate(vary) if v]
     err = np.full(3, np.nan)
@@ -186,51 +186,60 @@ def covariance_summary(J, redchi, vary):
     return err, corr
 
 
-def fit(problem: Problem, theta_start, bounds, vary=(True, True, True), max_nfev=20,
+FIT_CHI_TOL = 0.01  # converged: predicted chi^2 decrease below 0.01 reduced chi^2
+# at a bound: within 0.1 % of it.  The box-clipped LM settles near an active bound, not on
+# it (the default hw_qrm fit stops 4e-5 above D's lower bound), so fit.AT_BOUND_REL's 1e-6
+# would call such a fit interior and its estimate a result.
+AT_BOUND_REL = 1e-3
+
+
+def fit(problem: Problem, theta_start, bounds, vary=(True, True, True), max_iterations=30,
         rel_step=1e-4):
-    """Least-squares fit of the varied parameters (lmfit ``least_squares`` with a batched
-    forward-difference Jacobian).  Returns a dict: estimate, stderr (NaN where not
-    estimable), correlation matrix (3 x 3, NaN for fixed parameters), chi-square,
-    evaluations, success."""
-    import lmfit
+    """Least-squares fit of the varied parameters in ln theta with the structure fit's
+    batched Levenberg-Marquardt (``least_squares.batched_lm``: four trial steps and their
+    forward-difference Jacobians are lanes of one batched integration per call; one solver
+    for both).  ``success``: the Gauss-Newton model predicts a chi^2 decrease below
+    FIT_CHI_TOL of the reduced chi^2 within ``max_iterations`` batched calls.  Returns a
+    dict: estimate, stderr (NaN where not estimable), correlation matrix (3 x 3, NaN for
+    fixed parameters), chi-square, evaluations (batched calls), success."""
+    from ..numerics.least_squares import NonFiniteStart, batched_lm
 
     theta_start = np.asarray(theta_start, dtype=float)
-    names = [n for n, v in zip(PARAMETERS, vary) if v]
-    if not names:
+    idx = [j for j, v in enumerate(vary) if v]
+    if not idx:
         raise IdentifiabilityError("nothing to fit: every parameter is fixed")
-    params = lmfit.Parameters()
     for j, n in enumerate(PARAMETERS):
         lo, hi = bounds[n]
         if not lo < theta_start[j] < hi:
             raise IdentifiabilityError(f"start value {n}={theta_start[j]:g} outside ({lo}, {hi})")
-        params.add(n, value=float(theta_start[j]), min=float(lo), max=float(hi), vary=vary[j])
+    lo = np.log([bounds[n][0] for n in PARAMETERS])[idx] + 1e-9
+    hi = np.log([bounds[n][1] for n in PARAMETERS])[idx] - 1e-9
+    n_obs = len(problem.obs)
 
-    def theta_of(p):
-        return np.array([p[n].value for n in PARAMETERS])
-
-    def resid(p):
-        return problem.residuals(theta_of(p))[0]
-
-    def jac(p):
-        th = theta_of(p)
-        idx = [PARAMETERS.index(n) for n in names]
-        sets = [th] + [th * np.where(np.arange(3) == j, 1.0 + rel_step, 1.0) for j in idx]
-        r = problem.residuals(np.array(sets))
-        return (r[1:] - r[0]).T / (rel_step * th[idx])
+    def theta_of(x):
+        th = np.tile(theta_start, (x.shape[0], 1))
+        th[:, idx] = np.exp(x)
+        return th
 
     n0 = problem.n_evaluations
-    out = lmfit.minimize(resid, params, method="least_squares", jac=jac, max_nfev=max_nfev)
-    est = theta_of(out.params)
-    err, corr = covariance_summary(jac(out.params), out.redchi, vary)
+    try:
+        out = batched_lm(lambda X: problem.residuals(theta_of(X)), np.log(theta_start[idx]),
+                         lo, hi, n_obs - len(idx), int(max_iterations), FIT_CHI_TOL, rel_step)
+    except NonFiniteStart as e:
+        raise SimulationError(str(e)) from None
+    est = theta_of(out["x"][None])[0]
+    redchi = out["chisqr"] / max(n_obs - len(idx), 1)
+    # d r / d theta = (d r / d ln theta) / theta: the local confidence region at the estimate
+    err, corr = covariance_summary(out["J"] / est[idx], redchi, vary)
     return {
         "estimate": est,
         "stderr": err,
         "correlation": corr,
-        "chisqr": float(out.chisqr),
-        "redchi": float(out.redchi),
-        "n_observations": int(len(problem.obs)),
+        "chisqr": float(out["chisqr"]),
+        "redchi": float(redchi),
+        "n_observations": int(n_obs),
         "evaluations": int(problem.n_evaluations - n0),
-        "success": bool(out.success),
+        "success": bool(out["success"]),
     }
 
 
@@ -242,7 +251,7 @@ def weighted_r_squared(problem: Problem, chisqr):
     return 1.0 - float(chisqr) / tot if tot > 0 else np.nan
 
 
-def identify(problem: Problem, theta_true, theta_start, bounds, max_nfev, rel_stderr_max,
+def identify(problem: Problem, theta_true, theta_start, bounds, max_iterations, rel_stderr_max,
              rel_step=1e-4, r_squared_min=0.5):
     """Sensitivities at the start point, then a fit of the parameters the data can see.
 
@@ -258,16 +267,18 @@ def identify(problem: Problem, theta_true, theta_start, bounds, max_nfev, rel_st
 
     J0 = jacobian_log(problem, theta_start, rel_step)
     sens, seen = sensitivity_table(J0)
-    res = fit(problem, theta_start, bounds, tuple(bool(s) for s in seen), max_nfev, rel_step)
+    res = fit(problem, theta_start, bounds, tuple(bool(s) for s in seen), max_iterations,
+              rel_step)
     # the fit is a result only when trusted (fit.fit_quality: converged, nothing at a bound,
     # dof >= 1, weighted R^2 above r_squared_min); identifiable requires a trusted fit
     q = fit_quality(res["success"],
                     {n: (res["estimate"][j], *bounds[n]) for j, n in enumerate(PARAMETERS)
                      if seen[j]},
                     len(problem.obs), int(np.sum(seen)), weighted_r_squared(problem, res["chisqr"]),
-                    r_squared_min)
+                    r_squared_min, AT_BOUND_REL)
     res.update(q, converged=bool(res["success"]),
-               reason="" if res["success"] else f"lmfit stopped (max_nfev = {max_nfev})")
+               reason="" if res["success"] else
+               f"not converged within {max_iterations} batched calls (max_iterations)")
     rows = []
     for j, n in enumerate(PARAMETERS):
         est = res["estimate"][j] if seen[j] else np.nan
@@ -441,7 +452,7 @@ def study(par, model_cfg, solver_cfg, t_release_s, t_eval_s, force_min_N, cfg, s
     for exp, o in experiments(obs).items():
         problem = Problem(base, geometry, solver, protocol, o)
         try:
-            prow, res = identify(problem, truth, start, bounds, int(cfg["max_nfev"]),
+            prow, res = identify(problem, truth, start, bounds, int(cfg["max_iterations"]),
                                  float(cfg["rel_stderr_max"]), r_squared_min=r_squared_min)
         except SimulationError as e:  # a fit path the solver could not follow: a flagged row
             prow, res = _failed_rows(truth, start), _failed_fit(len(o), str(e))
