@@ -1,13 +1,15 @@
 """Numerics that know nothing of experiments: the batched Dormand-Prince 5(4) integrator
-with events, its compiled QR_M kernel, and the stiffness prediction that sizes steps before
+with events, its compiled QR_M kernel, the batched Levenberg-Marquardt least squares, and
+the stiffness prediction that sizes steps before
 any integration.
 
 Modules and their public names:
 
 * integrate: solve_batch, Events, BatchResult, STATUS_FAILED
+* least_squares: batched_lm, NonFiniteStart
 * qrm_kernel: qrm_lanes (numba; imported only by the sweeps and the benchmark)
 * stiffness: eigenrates_1_s, predicted_steps, predicted_prephase_steps, stiffness_message
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
-__all__ = ["integrate", "qrm_kernel", "stiffness"]
+__all__ = ["integrate", "least_squares", "qrm_kernel", "stiffness"]
