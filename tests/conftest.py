@@ -17,3 +17,27 @@ def muscle():
 @pytest.fixture(scope="module")
 def geometry():
     return protocols.Geometry()
+
+
+# --- workflow runs shared between test files (issue 23) -------------------------------------
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """One full ``snakemake -j2`` of the tiny config in a fresh working directory (it has no
+    data/external, so no external or lever dataset), run once per session and shared by
+    test_pipeline, test_trust and test_beyond: (workdir, CompletedProcess).  Read it only; a
+    test that reruns or rewrites anything works on ``copy_run`` of it."""
+    from pipeline_helpers import make_workdir, snakemake
+
+    wd = make_workdir(tmp_path_factory.mktemp("tiny_run"))
+    return wd, snakemake(wd, "-j2")
+
+
+def copy_run(wd, dest):
+    """A copy of a finished working directory (results, .snakemake metadata, mtimes kept, so
+    Snakemake sees the same finished run)."""
+    import shutil
+
+    shutil.copytree(wd, dest, symlinks=True)
+    return dest

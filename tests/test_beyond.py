@@ -8,7 +8,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from pipeline_helpers import REPO, make_workdir, snakemake, tiny_config
+from pipeline_helpers import REPO, tiny_config
 from qrmuscle.studies import design, identifiability as idf
 from qrmuscle.io.artefacts import read_parquet, read_provenance
 from qrmuscle.checks.config import study_config, ConfigError, check_config, rig_values
@@ -235,13 +235,15 @@ def test_beyond_masses_must_weigh_less_than_F_max():
         check_config(cfg)
 
 
-def test_pipeline_makes_the_beyond_artefacts(tmp_path):
-    """The rules on the tiny config: every artefact with its columns and provenance."""
-    wd = make_workdir(tmp_path)
+def test_pipeline_makes_the_beyond_artefacts(tiny_run):
+    """The rules on the tiny config (the session's tiny run, conftest.tiny_run, whose `all`
+    holds these targets): every artefact with its columns and provenance."""
+    wd, _ = tiny_run
     m = "tiny_muscle"
     figs = ["fig8_manifold", "fig9_identifiability", "fig10_design"]
     targets = [f"results/{m}/figures/{f}.png" for f in figs]
-    snakemake(wd, "-j2", *targets)
+    for t in targets:
+        assert (wd / t).is_file(), t
     cols = {
         "manifold/points.parquet": ["mass_kg", "F_load_N", "kappa_at_vmax", "force_at_vmax_N",
                                     "v_max_m_s"],

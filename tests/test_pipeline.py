@@ -6,6 +6,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from conftest import copy_run
 from pipeline_helpers import make_workdir, planned_jobs, snakemake, tiny_config
 from qrmuscle.io.artefacts import read_parquet, read_provenance
 
@@ -43,11 +44,11 @@ FIGURES = ["fig3_qrf", "fig4_qrm", "fig5_hw_trajectories", "fig6_sim_trajectorie
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """A working directory after one full `snakemake -j2`."""
-    wd = make_workdir(tmp_path_factory.mktemp("full"))
-    r = snakemake(wd, "-j2")
-    return wd, r
+def finished(tiny_run, tmp_path_factory):
+    """A working directory after one full `snakemake -j2`: a copy of the session's tiny run
+    (conftest.tiny_run; these tests rerun a rule and write a report into it)."""
+    wd, r = tiny_run
+    return copy_run(wd, tmp_path_factory.mktemp("full") / "wd"), r
 
 
 def test_dry_run_plans_every_stage_and_writes_nothing(tmp_path):

@@ -40,10 +40,9 @@ def digests(wd):
 
 
 @pytest.fixture(scope="module")
-def run_j2(tmp_path_factory):
-    wd = make_workdir(tmp_path_factory.mktemp("j2"))
-    snakemake(wd, "-j2")
-    return wd
+def run_j2(tiny_run):
+    """The session's tiny `snakemake -j2` run (conftest.tiny_run), read only."""
+    return tiny_run[0]
 
 
 @pytest.fixture(scope="module")
