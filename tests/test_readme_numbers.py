@@ -4,10 +4,10 @@ markers; the README's beyond-the-paper and structure numbers are rendered from t
 (qrmuscle.report.readme_numbers); the search numbers of docs/calibration.md are the shipped CSVs'.
 
 The artefacts are made by one run of the real workflow in a temporary directory (only the jobs
-those numbers need: about 40 s on two idle cores)."""
+those numbers need: about 40 s on two idle cores), conftest.readme_run, shared with
+test_structure."""
 
 import re
-import shutil
 
 import numpy as np
 import pandas as pd
@@ -16,7 +16,7 @@ import pytest
 from qrmuscle.io.artefacts import read_parquet
 from qrmuscle.report.report_format import markdown_body
 
-from pipeline_helpers import REPO, default_config, make_workdir, snakemake
+from pipeline_helpers import REPO, default_config
 
 M = "rat_gastrocnemius"
 
@@ -25,21 +25,6 @@ def _block(text, name):
     m = re.search(rf"<!-- {name}:begin[^>]*-->\n(.*?)<!-- {name}:end -->", text, re.S)
     assert m, f"markers {name}:begin/end missing"
     return m.group(1)
-
-
-@pytest.fixture(scope="module")
-def readme_run(tmp_path_factory):
-    """One run of the default workflow for every artefact the README and docs quote: the
-    reproduction and per-seed tables, the beyond studies, two shipped datasets' structure."""
-    wd = make_workdir(tmp_path_factory.mktemp("readme"), default_config())
-    for name in ("example_model_qrm", "example_rig_qrm"):
-        shutil.copytree(REPO / "data" / "external" / name, wd / "data" / "external" / name)
-    snakemake(wd, "-j2", f"results/{M}/reproduction.parquet", f"results/{M}/hw/seed_table.md",
-              f"results/{M}/identifiability.parquet", f"results/{M}/manifold/points.parquet",
-              f"results/{M}/design/sensitivity.parquet", f"results/{M}/figures/fig7_kappa.png",
-              "results/external/example_model_qrm/structure.parquet",
-              "results/external/example_rig_qrm/structure.parquet")
-    return wd / "results"
 
 
 @pytest.fixture(scope="module")

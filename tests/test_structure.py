@@ -378,16 +378,16 @@ def test_fv_trajectories_with_time_recover_the_default_muscle():
 # --- the shipped known-answer dataset through snakemake --------------------------------------
 
 
-def test_snakemake_recovers_the_shipped_known_answer_dataset(tmp_path):
-    """data/external/example_model_qrm through `snakemake`: D, R, k_SE, A, B within 5 % of
-    the values its README states and inside the artefact's 95 % intervals."""
+def test_snakemake_recovers_the_shipped_known_answer_dataset(readme_run):
+    """data/external/example_model_qrm through `snakemake` (the session's default run with
+    the shipped examples, conftest.readme_run): D, R, k_SE, A, B within 5 % of the values its
+    README states and inside the artefact's 95 % intervals."""
     from qrmuscle.io.artefacts import read_parquet, read_provenance
 
-    wd = make_workdir(tmp_path / "wd")
+    wd = readme_run.parent
     src = REPO / "data" / "external" / "example_model_qrm"
-    shutil.copytree(src, wd / "data" / "external" / "example_model_qrm")
     target = "results/external/example_model_qrm/structure.parquet"
-    snakemake(wd, "-j2", target, "results/external/example_model_qrm/structure.png")
+    assert (wd / "results/external/example_model_qrm/structure.png").is_file()
     tab = read_parquet(wd / target)
     assert list(tab.columns[:7]) == list(S.COLUMNS)
     assert list(tab["parameter"]) == list(S.QUANTITIES)

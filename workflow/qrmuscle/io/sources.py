@@ -44,12 +44,28 @@ def _absolute(node: ast.ImportFrom, importer: str, is_package: bool) -> str:
     return f"{base}.{node.module}" if node.module else base
 
 
+_BODIES = ("body", "orelse", "finalbody", "handlers", "cases")
+
+
+def _statements(tree):
+    """Every statement of a module, nested ones included (function bodies, branches, ``try``
+    handlers, ``match`` cases).  An import is a statement and no expression holds one, so
+    this finds every import that ``ast.walk`` finds without visiting the expressions (most of
+    a module's nodes: the walk was most of the Snakefile's parse time)."""
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop()
+        yield node
+        for field in _BODIES:
+            todo.extend(getattr(node, field, ()) or ())
+
+
 @functools.lru_cache(maxsize=256)
 def _imported_names(text: str, importer: str, is_package: bool) -> frozenset:
     """Every name an import statement of the source ``text`` binds or reaches (cached: the
     workflow asks once per rule, and most rules share most modules)."""
     names = set()
-    for node in ast.walk(ast.parse(text)):
+    for node in _statements(ast.parse(text)):
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
