@@ -47,9 +47,27 @@ def run_j2(tiny_run):
 
 @pytest.fixture(scope="module")
 def run_j1(tmp_path_factory):
-    wd = make_workdir(tmp_path_factory.mktemp("j1"))
-    snakemake(wd, "-j1")
-    return wd
+    """A tiny `snakemake -j1` run that is killed (SIGKILL to the process group) once its
+    first artefact exists and the simulations have started, then unlocked and resumed with
+    `-j1 --rerun-incomplete`: the -j1 run of the byte-identity test and the interrupted run
+    of the resume test in one (issue 23: one tiny run less).  Returns (workdir, the
+    manifest's existence right after the kill)."""
+    wd = make_workdir(tmp_path_factory.mktemp("killed"))
+    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(wd), "-j1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    first = wd / "results" / M / "parameters.parquet"
+    t0 = time.monotonic()
+    while not first.exists() and time.monotonic() - t0 < 120 and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(1.0)  # let the simulations start
+    assert proc.poll() is None, "the run finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    manifest_after_kill = (wd / "results" / "manifest.parquet").exists()
+    snakemake(wd, "--unlock")
+    snakemake(wd, "-j1", "--rerun-incomplete")
+    return wd, manifest_after_kill
 
 
 # --- provenance and manifest -------------------------------------------------------------
@@ -97,7 +115,7 @@ def test_manifest_lists_every_artefact_with_its_digest(run_j2):
 
 
 def test_j1_and_j2_give_the_same_bytes(run_j1, run_j2):
-    a, b = digests(run_j1), digests(run_j2)
+    a, b = digests(run_j1[0]), digests(run_j2)
     assert set(a) == set(b)
     differ = sorted(p for p in a if a[p] != b[p])
     assert not differ, differ
@@ -149,22 +167,10 @@ def test_reordering_config_keys_reruns_nothing(run_j2, tmp_path):
 # --- interruption ---------------------------------------------------------------------------
 
 
-def test_killed_run_resumes_to_the_same_bytes(run_j2, tmp_path):
-    wd = make_workdir(tmp_path / "killed")
-    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(wd), "-j2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    first = wd / "results" / M / "parameters.parquet"
-    t0 = time.monotonic()
-    while not first.exists() and time.monotonic() - t0 < 120 and proc.poll() is None:
-        time.sleep(0.05)
-    time.sleep(1.0)  # let the simulations start
-    assert proc.poll() is None, "the run finished before it could be interrupted"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert not (wd / "results" / "manifest.parquet").exists()
-    snakemake(wd, "--unlock")
-    snakemake(wd, "-j2", "--rerun-incomplete")
+def test_killed_run_resumes_to_the_same_bytes(run_j1, run_j2):
+    """The run killed mid-way (fixture run_j1) resumes to the bytes of an uninterrupted run."""
+    wd, manifest_after_kill = run_j1
+    assert not manifest_after_kill
     got, want = digests(wd), digests(run_j2)
     assert set(got) == set(want)
     assert [p for p in got if got[p] != want[p]] == []

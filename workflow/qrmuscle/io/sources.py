@@ -82,6 +82,14 @@ def imported_modules(path, importer: str = "", package_dir: Path = PACKAGE_DIR) 
     imports); a script outside the package has none.
     """
     path = Path(path)
+    st = path.stat()
+    return set(_resolved_imports(path, st.st_mtime_ns, st.st_size, importer, Path(package_dir)))
+
+
+@functools.lru_cache(maxsize=1024)
+def _resolved_imports(path, mtime_ns, size, importer, package_dir) -> frozenset:
+    """``imported_modules`` of one file version (keyed by its stat: the workflow asks for
+    every module once per rule that reaches it, ~540 times for 33 scripts)."""
     names = _imported_names(path.read_text(), importer, path.name == "__init__.py")
     out = set()
     for name in names:
@@ -90,7 +98,7 @@ def imported_modules(path, importer: str = "", package_dir: Path = PACKAGE_DIR) 
             prefix = ".".join(parts[:i])
             if module_file(prefix, package_dir) is not None:
                 out.add(prefix)
-    return out
+    return frozenset(out)
 
 
 def module_closure(script, package_dir: Path = PACKAGE_DIR) -> list[str]:
