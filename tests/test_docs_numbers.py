@@ -14,6 +14,8 @@ from qrmuscle.checks.config import (
     manifold_masses,
     muscle_force_min_N,
     muscle_masses,
+    muscle_pde_parameters,
+    rig_values,
 )
 from qrmuscle.report.readme_numbers import rig_sizing_numbers
 
@@ -28,7 +30,11 @@ def test_muscle_zoo_rig_numbers_are_the_configured_rig():
     doc = (REPO / "docs" / "muscle_zoo.md").read_text()
     start = doc.index("## The rig sized to the muscle")
     section = _flat(doc[start:doc.index("\n## ", start + 1)])
-    for name, text in rig_sizing_numbers(default_config()).items():
+    cfg = default_config()
+    R, D = muscle_pde_parameters(cfg, M)
+    numbers = rig_sizing_numbers(rig_values(cfg["hw"]["rig"]), R, D,
+                                 cfg["muscles"][M]["k_SE_N_m"], min(muscle_masses(cfg, M)))
+    for name, text in numbers.items():
         assert _flat(text) in section, f"{name}: docs/muscle_zoo.md lacks {text!r}"
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from qrmuscle.analysis import structure
 from qrmuscle.physics.theory import G_M_S2, derive_pde_parameters
@@ -25,7 +26,13 @@ def test_make_example_dataset_reproduces_every_shipped_file(tmp_path):
                    check=True, capture_output=True, text=True, timeout=300,
                    env={"PYTHONPATH": str(REPO / "workflow"), "PATH": "/usr/bin:/bin"})
     made = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
-    shipped = sorted(p.relative_to(SHIPPED) for p in SHIPPED.rglob("*") if p.is_file())
+    # the lever datasets are real recordings (Reuvers et al. 2025, docs/real_muscle.md), not
+    # made by the script: every shipped file outside them is
+    lever = {d.name for d in SHIPPED.iterdir() if (d / "dataset.yaml").is_file()
+             and yaml.safe_load((d / "dataset.yaml").read_text()).get("kind") == "lever"}
+    assert not lever & {p.parts[0] for p in made}
+    shipped = sorted(p.relative_to(SHIPPED) for p in SHIPPED.rglob("*") if p.is_file()
+                     and p.relative_to(SHIPPED).parts[0] not in lever)
     assert made == shipped
     differ = [str(p) for p in made if (out / p).read_bytes() != (SHIPPED / p).read_bytes()]
     assert not differ, f"re-made files differ from the shipped ones: {differ}"
