@@ -138,11 +138,40 @@ def test_unconverged_fit_reports_nothing_identifiable(exact_observations):
     P = idf.Problem(MUSCLE, Geometry(), Solver(), PROTOCOL, exact_observations["qrm"])
     rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 2, 0.5)
     assert not res["success"] and not res["trusted"] and not res["converged"]
-    assert "did not converge" in res["trust_reason"] and "within 2 batched calls" in res["reason"]
+    assert "did not converge" in res["trust_reason"] and "stopped after 2 batched calls" in res["reason"]
     assert not any(r["identifiable"] for r in rows)
     rows, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, 40, 0.5)
     assert res["trusted"] and res["dof"] == len(P.obs) - 3 and res["at_bound"] == ""
     assert {r["parameter"] for r in rows if r["identifiable"]} >= {"k_SE_N_m"}
+
+
+def test_fig9_says_not_converged_and_draws_no_estimate(exact_observations):
+    """A flagged fit (stopped by max_iterations) is named "not converged" in Fig. 9 and none
+    of its numbers is drawn; a trusted fit of the same table is drawn as an ellipse."""
+    from matplotlib.patches import Ellipse
+
+    from qrmuscle.report.figures_beyond import fig9_identifiability
+
+    rows = []
+    for exp, budget in (("qrm", 2), ("both", 40)):
+        P = idf.Problem(MUSCLE, Geometry(), Solver(), PROTOCOL,
+                        idf.experiments(exact_observations)[exp])
+        prow, res = idf.identify(P, TRUTH, TRUTH * [1.3, 0.8, 1.3], BOUNDS, budget, 0.5)
+        rows += [{"data": f"sim_{exp}", **r, "converged": res["converged"],
+                  "trusted": res["trusted"], "trust_reason": res["trust_reason"],
+                  "reason": res["reason"]} for r in prow]
+    table = pd.DataFrame(rows)
+    assert not table[table["data"] == "sim_qrm"]["converged"].any()
+    assert table[table["data"] == "sim_both"]["trusted"].all()
+    fig = fig9_identifiability(table)
+    labels = [h.get_label() for ax in fig.axes for h in ax.get_legend().legend_handles]
+    for ax in fig.axes:  # every panel says it in words, with the reason
+        text = " ".join(t.get_text() for t in ax.texts)
+        assert "sim: QR$_M$: not converged (stopped after 2 batched calls" in text, text
+    assert labels.count("sim: QR$_M$: not converged") == 3
+    drawn = [p for ax in fig.axes for p in ax.patches if isinstance(p, Ellipse)]
+    assert len(drawn) == 3  # sim_both's three pairs only
+    assert not any("QR$_M$ (" in lab for lab in labels)  # no estimate of the flagged fit
 
 
 def test_bounds_and_horizon_follow_the_muscle():

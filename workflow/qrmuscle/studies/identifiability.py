@@ -278,7 +278,7 @@ def identify(problem: Problem, theta_true, theta_start, bounds, max_iterations, 
                     r_squared_min, AT_BOUND_REL)
     res.update(q, converged=bool(res["success"]),
                reason="" if res["success"] else
-               f"not converged within {max_iterations} batched calls (max_iterations)")
+               f"stopped after {max_iterations} batched calls (max_iterations)")
     rows = []
     for j, n in enumerate(PARAMETERS):
         est = res["estimate"][j] if seen[j] else np.nan
