@@ -39,8 +39,13 @@ def beyond_numbers(muscle_dir) -> dict[str, str]:
         for lab, p in (("D", "D_PDE_max_N_s_m"), ("R", "R_PDE"), ("k_SE", "k_SE_N_m")))
     hq = _row(idf, "hw_qrf", "D_PDE_max_N_s_m")
     out["hw_qrf"] = f"D {hq['estimate']:.0f} N·s/m ({100 * hq['rel_error']:+.0f} %)"
-    out["untrusted"] = ", ".join(sorted(
-        s for s in idf["data"].unique() if not idf[idf["data"] == s]["trusted"].all()))
+    per = idf.groupby("data", sort=True).first()
+    out["untrusted"] = ", ".join(f"{s} ({r.trust_reason})" for s, r in per.iterrows()
+                                 if not r.trusted)
+    conv = per["converged"].astype(bool)
+    out["fit_convergence"] = (f"{int(conv.sum())} of {len(per)} fits converged, in "
+                              f"{int(per['evaluations'].min())}–{int(per['evaluations'].max())} "
+                              "batched calls")
     qf = des[des["dataset"] == "hw_qrf"]
 
     def dfit(factor, value):
@@ -107,7 +112,9 @@ def calibration_blocks(calibration_dir) -> dict[str, str]:
 
 def rig_sizing_numbers(rig_config, R, D, k, min_mass_kg) -> dict[str, str]:
     """docs/muscle_zoo.md's numbers of the rig sized to the muscle, from the configured rig
-    (``hw.rig``) and the paper's muscle: the wire/SE stiffness ratio the sizing keeps, the
+    (``rig_values``: ``checks.config.rig_values`` of ``hw.rig``) and the muscle's resolved
+    values (R_PDE, D_PDE,max, k_SE, its lightest QR_M mass; resolved by the caller:
+    checks.config sits a floor above report): the wire/SE stiffness ratio the sizing keeps, the
     controller's discrete damping number D_PDE,max dt / (J / r^2), the fastest plant mode's
     omega h at the configured RK4 substeps, and the controller loop's spectral radius on the
     muscle's own SE and on a 1e6 N/m one (the emulator's stability test, tests/test_config.py).
