@@ -199,7 +199,8 @@ def test_docs_run_numbers_are_the_artefacts(default_run):
 def test_no_marked_number_is_unchecked():
     """Every <!-- num:NAME --> span in README and docs is one the tests above render."""
     names = {"manifold_kappa", "manifold_residual", "sim_qrf", "sim_both", "hw_qrf",
-             "untrusted", "design_friction", "design_encoder", "design_untrusted",
+             "untrusted", "fit_convergence", "design_friction", "design_encoder",
+             "design_untrusted",
              "known_summary", "rig_verdict", "known_row"}
     for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
         unknown = set(marked_numbers(path.read_text())) - names
