@@ -2,7 +2,7 @@
 dataset never fitted (GMe1's 54 stretch-shortening cycles) from one parameter set, and the
 lever_analysis jobs' CPU from the last run's benchmark files (results/benchmarks).
 
-    python tools/bench_lever.py [data/external/reuvers2025_GMe1]
+    python tools/bench_lever.py [data/external/reuvers2025_GMe1 [more dataset folders]]
 
 Prints its figures; the targets (issue 20: all 54 SSC trials in under 20 s of CPU, the peer's
 Radau about 5 s a trial; issue 19: a GMs1-sized dataset's jobs under the peer's ~20 s, the real
@@ -21,7 +21,17 @@ from qrmuscle.analysis import lever as lf
 from qrmuscle.data.external import load_dataset
 
 
-def main(folder="data/external/reuvers2025_GMe1") -> None:
+def analysis_cpu(folder) -> tuple:
+    """CPU seconds of loading a dataset and of its whole lever analysis (what the rule's job
+    does besides starting Python and writing its files), in this process."""
+    c0 = time.process_time()
+    ds = load_dataset(folder)
+    c1 = time.process_time()
+    lf.analyse(ds)
+    return ds.name, c1 - c0, time.process_time() - c1
+
+
+def main(folder="data/external/reuvers2025_GMe1", *others) -> None:
     ds = load_dataset(folder)
     unseen = [r for r in ds.runs if not r.fit]
     ref = next(e for e in ds.reference if "parameters" in e)
@@ -36,6 +46,10 @@ def main(folder="data/external/reuvers2025_GMe1") -> None:
     print(f"{ds.name}: {len(unseen)} runs never fitted ({n_samples} samples simulated), "
           f"predicted in {cpu:.3f} s CPU ({wall:.3f} s wall), {cpu / len(unseen) * 1e3:.1f} ms "
           f"a run; mean RMSE {pred['rmse_pct_Fmax'].mean():.2f} % of F_max")
+    for f in (folder, *others):
+        name, load_s, work_s = analysis_cpu(f)
+        print(f"{name}: loading {load_s:.2f} s CPU, the lever analysis (classic, structure fit "
+              f"with profiles, model variants, predictions) {work_s:.2f} s CPU")
     rows = []
     for p in sorted(Path("results/benchmarks/rules/lever_analysis").glob("*.tsv")):
         b = pd.read_csv(p, sep="\t")
