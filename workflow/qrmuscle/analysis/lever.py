@@ -169,17 +169,22 @@ def _jac(problem, x, idx=None):
 def levenberg_marquardt(problem, x0, lo, hi, free=None, max_eval=MAX_EVAL):
     """Least squares over the ``free`` coordinates of x (default all), bounded to [lo, hi]:
     Marquardt's damped Gauss-Newton with diagonal scaling; converged when the relative chi^2
-    decrease of an accepted step falls below CHI_TOL or the step is below 1e-10."""
+    decrease of an accepted step falls below CHI_TOL or the step is below 1e-10.  A
+    coordinate the residuals do not depend on (a zero Jacobian column: a PE that stays slack)
+    is not stepped: it keeps its start value (and is reported undetermined)."""
     x = np.clip(np.asarray(x0, float).copy(), lo, hi)
     free = np.arange(x.size) if free is None else np.asarray(free)
     r, J = _jac(problem, x, free)
     chi, lam, n_eval, success = float(r @ r), 1e-3, 1, False
     while n_eval < max_eval:
         H, g = J.T @ J, J.T @ r
-        dH = np.diag(H).copy() + 1e-300
+        dH = np.diag(H).copy()
+        seen = dH > 1e-12 * max(float(dH.max()), 1e-300)  # a parameter the data do not see
+        Hs, gs, ds = H[np.ix_(seen, seen)], g[seen], dH[seen]  # stays where it is
         accepted = False
         for _ in range(12):
-            step = -np.linalg.solve(H + lam * np.diag(dH), g)
+            step = np.zeros(free.size)
+            step[seen] = -np.linalg.solve(Hs + lam * np.diag(ds), gs)
             xt = x.copy()
             xt[free] = np.clip(x[free] + step, lo[free], hi[free])
             rt = problem.residuals(xt)[0]
