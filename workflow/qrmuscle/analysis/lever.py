@@ -254,7 +254,7 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
         for nme in HEADLINE:
             if nme in names:
                 j = names.index(nme)
-                ci[nme] = profile_interval(prob, res, j, lo, hi, cov, scale) + ("profile",)
+                ci[nme] = profile_interval(prob, res, j, lo, hi, cov, scale)
     F_hat = runs.window_force(kernel_params(est, options)[None], options)[0]
     finite = bool(np.all(np.isfinite(F_hat)))  # a failed lane is flagged, never a number
     rss = float(np.sum((F_hat - runs.data) ** 2)) if finite else float("nan")
@@ -265,7 +265,6 @@ def fit_structure(ds, start: dict, options=None, profiles=True):
            "aic": n * math.log(rss / n) + 2 * k if finite else float("nan"),
            "options": options, "runs": runs, "n_calls": prob.n_calls, "finite": finite,
            "sensitivity": np.linalg.norm(J, axis=0), "cov_ln": cov}
-    out["k_SE_at_Fmax_N_m"] = est["k_SE_at_Fmax_N_m"]
     return out
 
 
@@ -297,8 +296,11 @@ def correlation_factor(r, slices, rho_stop=0.05, max_lag=2000):
 
 def profile_interval(prob, res, j, lo, hi, cov, scale):
     """95 % profile-likelihood interval of parameter j: where (chi^2(x_j) - chi^2_min) /
-    scale = Z95^2 (scale: reduced chi^2 x correlation_factor) on either side, the other parameters refitted at fixed x_j (LM from the
-    linearised conditional optimum), found by a secant on the signed root."""
+    scale = Z95^2 (scale: max(1, reduced chi^2) x correlation_factor) on either side, the
+    other parameters refitted at fixed x_j (LM from the linearised conditional optimum),
+    found by a secant on the signed root.  Returns (low, high, method): the method says
+    "profile" or, where a side's secant did not reach 5 % of the threshold in four steps,
+    "profile (edge not converged)"."""
     x_hat, chi_min = res["x"], res["chisqr"]
     k = x_hat.size
     others = np.array([i for i in range(k) if i != j])
@@ -314,7 +316,7 @@ def profile_interval(prob, res, j, lo, hi, cov, scale):
             else {"chisqr": float(np.sum(prob.residuals(x)[0] ** 2))}
         return (r["chisqr"] - chi_min) / scale - target
 
-    edges = []
+    edges, converged = [], True
     for sign in (-1.0, 1.0):
         d0, d1 = 0.0, sign * Z95 * se
         f0, f1 = -target, excess(d1)
@@ -326,8 +328,9 @@ def profile_interval(prob, res, j, lo, hi, cov, scale):
                 d2 = 0.5 * d1
             d0, f0, d1 = d1, f1, d2
             f1 = excess(d1)
+        converged &= bool(abs(f1) < 0.05 * target)
         edges.append(math.exp(x_hat[j] + d1))
-    return edges[0], edges[1]
+    return edges[0], edges[1], "profile" if converged else "profile (edge not converged)"
 
 
 def derived_rows(fit, trusted_fit, reasons):
