@@ -176,7 +176,7 @@ def _read_table(name, folder, file, meta):
             x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
             bad = np.nonzero(~np.isfinite(x))[0]
             if bad.size:
-                fail(name, file, f"value {df[col].iloc[bad[0]]!r} is not a finite number",
+                fail(name, file, f"value {df[col].iloc[bad[0]]} is not a finite number",
                      column=f"'{col}' ({contract})", row=int(bad[0]) + 1)
             unit = meta["units"].get(contract)
             if unit is not None and contract not in labfiles.UNITLESS:
@@ -188,8 +188,9 @@ def _read_table(name, folder, file, meta):
     return df, parray
 
 
-def _check_protocol(name, file, protocol, t, L, i0, i1):
-    """The length course over the error window looks like the protocol's name."""
+def _check_protocol(name, file, protocol, t, L, i0, i1, col="length_m"):
+    """The length course over the error window looks like the protocol's name; ``col``
+    labels the length column in the messages."""
     seg = L[i0:i1]
     L_ref = float(np.median(seg))
     dev = np.abs(seg - seg[0])
@@ -202,12 +203,12 @@ def _check_protocol(name, file, protocol, t, L, i0, i1):
                  f"shorter than at the stimulation's onset (at most {0.5 * STEP_MIN:.2%} of "
                  f"{L_ref * 1e3:.4g} mm) or moves by {dev.max() * 1e3:.3g} mm (at most "
                  f"{ISOMETRIC_MAX:.1%}; a lever yields a little under force)",
-                 column="length_m", row=j + 1)
+                 column=col, row=j + 1)
     elif protocol in ("quick_release", "step_ramp"):
         if net <= STEP_MIN * L_ref:
             fail(name, file, f"protocol {protocol}, but the length shortens by only "
                  f"{net * 1e3:.3g} mm (at most {STEP_MIN:.2%} of {L_ref * 1e3:.4g} mm) "
-                 f"over the stimulation: no length step", column="length_m", row=i0 + 1)
+                 f"over the stimulation: no length step", column=col, row=i0 + 1)
         # a step is fast: most of the shortening happens within STEP_TIME_S
         n = max(1, int(round(STEP_TIME_S / float(np.median(np.diff(t))))))
         fast = float(np.max(seg[:-n] - seg[n:])) if seg.size > n else short
@@ -215,12 +216,12 @@ def _check_protocol(name, file, protocol, t, L, i0, i1):
         if protocol == "quick_release" and fast < 0.5 * short:
             fail(name, file, f"protocol quick_release, but only {fast * 1e3:.3g} mm of its "
                  f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms: a "
-                 f"ramp, not a step (protocol step_ramp?)", column="length_m", row=k + 1)
+                 f"ramp, not a step (protocol step_ramp?)", column=col, row=k + 1)
         if protocol == "step_ramp" and fast >= 0.5 * short:
             fail(name, file, f"protocol step_ramp, but {fast * 1e3:.3g} mm of its "
                  f"{short * 1e3:.3g} mm shortening happens within {STEP_TIME_S * 1e3:g} ms and "
                  f"the length then stays: a quick release, not a ramp (protocol "
-                 f"quick_release?)", column="length_m", row=k + 1)
+                 f"quick_release?)", column=col, row=k + 1)
 
 
 def _read_run(name, folder, spec, meta):
@@ -246,7 +247,8 @@ def _read_run(name, folder, spec, meta):
     L, F, s = cols["length_m"], cols["force_N"], cols["stim"]
     if np.any(L <= 0):
         r = int(np.nonzero(L <= 0)[0][0]) + 1
-        fail(name, file, f"MTC length {L[r - 1]!r} m must be > 0", column="length_m", row=r)
+        fail(name, file, f"MTC length {float(L[r - 1])!r} m must be > 0",
+             column=f"'{meta['columns']['length_m']}' (length_m)", row=r)
     thr = meta["stim_threshold"]
     trains = stim_trains(t, s > thr)
     sl = f"'{meta['columns']['stim']}' (stim)"
@@ -271,7 +273,8 @@ def _read_run(name, folder, spec, meta):
              f"clipped amplifier or converter)", column=f"'{meta['columns']['force_N']}' "
              f"(force_N)", row=r)
     if protocol != "free":
-        _check_protocol(name, file, protocol, t, L, *win)
+        _check_protocol(name, file, protocol, t, L, *win,
+                        col=f"'{meta['columns']['length_m']}' (length_m)")
     if parray and not any("stim" in " ".join(map(str, row)).lower() for row in parray):
         fail(name, file, f"protocol {protocol}, but the file's Protocol Array has no "
              f"stimulation action (its rows: {[' '.join(map(str, r)) for r in parray]})")
