@@ -63,3 +63,22 @@ def check_columns(name, kind, cols, required, optional=()) -> None:
     if len(set(cols.values())) != len(cols):
         fail(name, Y, f"two contract names map to the same file column: {cols}",
              key="'columns'")
+
+
+def run_entries(name, runs, valid_keys, example):
+    """The entries of dataset.yaml's ``runs``, each a mapping with a file and only
+    ``valid_keys``, no file listed twice; yields (index, its key label, the entry)."""
+    Y = "dataset.yaml"
+    seen = set()
+    for i, r in enumerate(runs):
+        key = f"'runs[{i}]'"
+        if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
+            fail(name, Y, f"each run needs a file: {example}, got {r!r}", key=key)
+        extra = sorted(set(r) - set(valid_keys))
+        if extra:
+            fail(name, Y, f"unknown run key(s) {extra} (valid: {', '.join(valid_keys)})",
+                 key=key)
+        if r["file"] in seen:
+            fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
+        seen.add(r["file"])
+        yield i, key, r

@@ -29,7 +29,13 @@ import yaml
 
 from ..physics.theory import G_M_S2
 from . import labfiles
-from .errors import ExternalDataError, check_columns, check_keys, fail  # noqa: F401
+from .errors import (  # noqa: F401  (ExternalDataError, fail: public here too)
+    ExternalDataError,
+    check_columns,
+    check_keys,
+    fail,
+    run_entries,
+)
 
 EXTERNAL_DIR = "data/external"  # relative to the working directory, like every pipeline path
 KINDS = ("fv_trajectories", "recordings", "lever")
@@ -132,16 +138,8 @@ def _check_runs(name, runs, F_max) -> list:
         n = len(runs) if isinstance(runs, list) else runs
         fail(name, Y, f"runs must list at least {MIN_RUNS} runs (the fits need them), got {n!r}",
               key="'runs'")
-    out_runs, seen = [], set()
-    for i, r in enumerate(runs):
-        key = f"'runs[{i}]'"
-        if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
-            fail(name, Y, f"each run needs a file: {{file: ..., mass_kg: ...}}, got {r!r}",
-                  key=key)
-        extra = sorted(set(r) - {"file", *LOADS})
-        if extra:
-            fail(name, Y, f"unknown run key(s) {extra} (valid: file, mass_kg, F_ext_N)",
-                  key=key)
+    out_runs = []
+    for i, key, r in run_entries(name, runs, ("file", *LOADS), "{file: ..., mass_kg: ...}"):
         loads = [k for k in LOADS if k in r]
         if len(loads) != 1:
             fail(name, Y, f"run of file '{r['file']}' must carry exactly one of mass_kg (QR_M) "
@@ -155,9 +153,6 @@ def _check_runs(name, runs, F_max) -> list:
         if out_runs and ln != out_runs[0][1]:
             fail(name, Y, f"run of file '{r['file']}' carries {ln} but runs[0] carries "
                   f"{out_runs[0][1]}: one protocol (QR_M or QR_F) per dataset", key=key)
-        if r["file"] in seen:
-            fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
-        seen.add(r["file"])
         out_runs.append((r["file"], ln, x))
     return out_runs
 

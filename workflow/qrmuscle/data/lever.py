@@ -33,7 +33,7 @@ import pandas as pd
 
 from ..protocols.lever import CHOICES, FIXABLE, Options
 from . import labfiles
-from .errors import check_columns, check_keys, fail
+from .errors import check_columns, check_keys, fail, run_entries
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
@@ -328,15 +328,9 @@ def _check_meta(name, meta):
     runs = meta["runs"]
     if not isinstance(runs, list) or not runs:
         fail(name, Y, f"runs must list the runs, got {runs!r}", key="'runs'")
-    specs, seen = [], set()
-    for i, r in enumerate(runs):
-        key = f"'runs[{i}]'"
-        if not isinstance(r, dict) or not isinstance(r.get("file"), str) or not r["file"]:
-            fail(name, Y, f"each run needs a file: {{file: ..., protocol: ...}}, got {r!r}",
-                 key=key)
-        extra = sorted(set(r) - {"file", "protocol", "fit"})
-        if extra:
-            fail(name, Y, f"unknown run key(s) {extra} (valid: file, protocol, fit)", key=key)
+    specs = []
+    for i, key, r in run_entries(name, runs, ("file", "protocol", "fit"),
+                                 "{file: ..., protocol: ...}"):
         if r.get("protocol") not in PROTOCOLS:
             fail(name, Y, f"run of file '{r['file']}': protocol {r.get('protocol')!r} is not "
                  f"one of {', '.join(PROTOCOLS)}", key=key)
@@ -344,9 +338,6 @@ def _check_meta(name, meta):
         if not isinstance(fit, bool):
             fail(name, Y, f"run of file '{r['file']}': fit must be true or false, got {fit!r}",
                  key=key)
-        if r["file"] in seen:
-            fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
-        seen.add(r["file"])
         specs.append({"file": r["file"], "protocol": r["protocol"], "fit": fit})
     fitted = [s for s in specs if s["fit"]]
     need = {"quick_release", "step_ramp"}
