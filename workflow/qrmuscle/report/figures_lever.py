@@ -87,8 +87,9 @@ def lever_figure(ds, out):
 
 def predictions_figure(ds, out, protocol="free", peer_source=None):
     """Every run of ``protocol`` (the unseen stretch-shortening cycles by default): measured
-    (black) and predicted (red) force, the peer's prediction (blue) where its parameters are
-    given, the worst trial framed; and the per-trial errors, ours against the peer's."""
+    (black) and modelled (red) force, the peer's (blue) where its parameters are given, the
+    worst trial framed; and the per-trial errors, ours against the peer's.  The title says
+    whether the runs were fitted (in-sample) or never fitted (predicted)."""
     import matplotlib.pyplot as plt
 
     runs = [(j, r) for j, r in enumerate(ds.runs) if r.protocol == protocol]
@@ -113,7 +114,7 @@ def predictions_figure(ds, out, protocol="free", peer_source=None):
             ax.plot(t, out["curves"][peer_source][0, j, a:b], color="C0", lw=0.6)
         ax.plot(t, out["curves"]["structure"][0, j, a:b], color="C3", lw=0.7)
         ax.set_title(f"{r.file.split('_OR')[0].replace(ds.name.split('_')[-1] + '_', '')}: "
-                     f"{errs[i]:.1f} %", fontsize=6.5)
+                     f"{errs[i]:.2g} %", fontsize=6.5)
         ax.tick_params(labelsize=5)
         if i == worst:
             for s in ax.spines.values():
@@ -121,7 +122,7 @@ def predictions_figure(ds, out, protocol="free", peer_source=None):
                 s.set_linewidth(2)
     ax = fig.add_subplot(gs[nrow - 1, :])
     x = np.arange(n)
-    ax.bar(x - 0.2, errs, 0.4, color="C3", label=f"this model: mean {errs.mean():.2f} %")
+    ax.bar(x - 0.2, errs, 0.4, color="C3", label=f"this model: mean {errs.mean():.2g} %")
     if peer is not None:
         pe = np.array([peer.loc[j, "rmse_pct_Fmax"] for j, _ in runs])
         ax.bar(x + 0.2, pe, 0.4, color="C0",
@@ -129,7 +130,10 @@ def predictions_figure(ds, out, protocol="free", peer_source=None):
     ax.set_xticks(x, [r.file.split("_OR")[0][-6:] for _, r in runs], rotation=90, fontsize=5)
     ax.set_ylabel("RMSE (% of F_max)", fontsize=8)
     ax.legend(fontsize=7)
-    fig.suptitle(f"{ds.name}: {n} {protocol} runs never fitted, predicted from the structure "
-                 f"fitted on the others (black measured, red predicted, blue peer; worst "
-                 f"framed red; force in N against time in s)", fontsize=9)
+    fitted = [r.fit for _, r in runs]
+    what = ("never fitted, predicted from the structure fitted on the others" if not any(fitted)
+            else "fitted (in-sample: the structure fitted on them and the dataset's other runs)"
+            if all(fitted) else "fitted and unseen")
+    fig.suptitle(f"{ds.name}: {n} {protocol} runs {what} (black measured, red model, blue "
+                 f"peer; worst framed red; force in N against time in s)", fontsize=9)
     return fig
