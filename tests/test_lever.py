@@ -148,7 +148,8 @@ def test_kernel_matches_a_tight_tolerance_reference(options):
 
 def test_the_kernel_reproduces_the_peers_simulated_trials_with_the_truth():
     """GMs1 was made by the peer's Radau (rtol 1e-6) with the truth: our independent kernel
-    with the same model gives its force within 5e-4 N everywhere (3e-5 of F_max)."""
+    with the same model gives its force within 2e-4 N everywhere (1.5e-5 of F_max; measured
+    1.4e-4 N, 9e-6 N RMS)."""
     ds = load_dataset(GMS1)
     inp = lm.Inputs.from_runs([r.L_m for r in ds.runs], [r.u() for r in ds.runs],
                               [r.dt_s for r in ds.runs])
@@ -156,7 +157,7 @@ def test_the_kernel_reproduces_the_peers_simulated_trials_with_the_truth():
     P = np.repeat(lf.kernel_params(_truth(), PEER)[None], R, axis=0)
     F, _ = lm.simulate(P, PEER, inp, np.arange(R), 0, inp.n - 1, substeps=lf.SUBSTEPS)
     for j, r in enumerate(ds.runs):  # the whole trial, from its first sample
-        assert np.max(np.abs(F[j, : r.t_s.size] - r.F_N)) < 5e-4, r.file
+        assert np.max(np.abs(F[j, : r.t_s.size] - r.F_N)) < 2e-4, r.file
 
 
 # --- parse-time refusals ---------------------------------------------------------------------
