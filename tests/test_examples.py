@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from qrmuscle.analysis import structure
 from qrmuscle.physics.theory import G_M_S2, derive_pde_parameters
