@@ -4,6 +4,8 @@ of dataset.yaml every kind shares (its keys, its column mapping)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 
 class ExternalDataError(ValueError):
     """A dataset that cannot be analysed; names dataset, file, column (or key) and row."""
@@ -82,3 +84,27 @@ def run_entries(name, runs, valid_keys, example):
             fail(name, Y, f"file '{r['file']}' is listed twice", key=key)
         seen.add(r["file"])
         yield i, key, r
+
+
+SAMPLING_TOLERANCE = 0.01  # uniform sampling: each interval within 1 % of the median
+
+
+def check_time_axis(name, file, t, label, uniform=None, line_of=None) -> None:
+    """A run's time strictly increasing and, where ``uniform`` = (what, why) is given, each
+    interval within SAMPLING_TOLERANCE of the median; ``line_of(row)`` gives the file line."""
+    line = line_of or (lambda r: None)
+    dt = np.diff(t)
+    bad = np.nonzero(dt <= 0)[0]
+    if bad.size:
+        r = int(bad[0]) + 2  # the second sample of the offending pair, 1-based
+        fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
+             f"{t[r - 2]!r} s", column=label, row=r, line=line(r))
+    if uniform is None:
+        return
+    med = float(np.median(dt))
+    off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
+    if off.size:
+        r = int(off[0]) + 2
+        fail(name, file, f"{uniform[0]} must be sampled uniformly ({uniform[1]}): interval "
+             f"{dt[off[0]]:.6g} s differs from the median {med:.6g} s by more than "
+             f"{SAMPLING_TOLERANCE:.0%}", column=label, row=r, line=line(r))

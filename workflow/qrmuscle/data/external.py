@@ -34,6 +34,7 @@ from .errors import (  # noqa: F401  (ExternalDataError, fail: public here too)
     check_columns,
     check_keys,
     fail,
+    check_time_axis,
     run_entries,
 )
 
@@ -51,7 +52,6 @@ LOADS = ("mass_kg", "F_ext_N")  # QR_M runs carry mass_kg, QR_F runs F_ext_N
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 MIN_RUNS = 3  # the F_AE,max-free fit has three parameters
 MIN_ROWS = 3  # a located extremum needs a sample on either side
-SAMPLING_TOLERANCE = 0.01  # recordings: each interval within 1 % of the median (filter grid)
 
 
 @dataclass(frozen=True)
@@ -235,25 +235,13 @@ def _read_run(name, folder, file, meta) -> tuple:
               column=f"'{col}' ({k})")
     if "time_s" in out:
         t = out["time_s"]
-        bad = np.nonzero(np.diff(t) <= 0)[0]
         label = f"'{meta['columns']['time_s']}' (time_s)"
-        if bad.size:
-            r = int(bad[0]) + 2  # the second sample of the offending pair, 1-based
-            fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
-                  f"{t[r - 2]!r} s", column=label, row=r, line=rf.line_of(r))
-        if meta["kind"] == "recordings":
-            dt = np.diff(t)
-            med = float(np.median(dt))
-            off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
-            if off.size:
-                r = int(off[0]) + 2
-                fail(name, file, f"recordings must be sampled uniformly (the velocity filter "
-                      f"assumes it): interval {dt[off[0]]:.6g} s differs from the median "
-                      f"{med:.6g} s by more than {SAMPLING_TOLERANCE:.0%}", column=label, row=r,
-                      line=rf.line_of(r))
-            if not np.any(t > 0):
-                fail(name, file, "no sample after the release (time_s counts from release, "
-                      "t = 0)", column=label)
+        uniform = (("recordings", "the velocity filter assumes it")
+                   if meta["kind"] == "recordings" else None)
+        check_time_axis(name, file, t, label, uniform, rf.line_of)
+        if meta["kind"] == "recordings" and not np.any(t > 0):
+            fail(name, file, "no sample after the release (time_s counts from release, t = 0)",
+                 column=label)
     if meta["velocity_sign"] == "shortening_positive":  # to the pipeline's: shortening negative
         for k in ("velocity_m_s", "y1_m", "y2_m"):
             if k in out:

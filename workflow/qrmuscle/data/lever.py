@@ -33,7 +33,7 @@ import pandas as pd
 
 from ..protocols.lever import CHOICES, FIXABLE, Options
 from . import labfiles
-from .errors import check_columns, check_keys, fail, run_entries
+from .errors import check_columns, check_keys, check_time_axis, fail, run_entries
 
 PROTOCOLS = ("quick_release", "step_ramp", "isometric", "free")
 COLUMNS = ("time_s", "length_m", "force_N", "stim")
@@ -47,7 +47,6 @@ ISOMETRIC_MAX = 0.01  # isometric: the lever moves by less than 1 % of L
 STEP_MIN = 0.0025  # a quick release / step-ramp shortens by more than 0.25 % of L
 STEP_TIME_S = 0.02  # a quick release takes at least half its shortening within 20 ms
 SATURATION_S = 0.005  # force at its maximum value for 5 ms (and 10 samples): saturated
-SAMPLING_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
@@ -232,18 +231,8 @@ def _read_run(name, folder, spec, meta):
     tl = f"'{meta['columns']['time_s']}' (time_s)"
     if t.size < 10:
         fail(name, file, f"{t.size} samples; a lever run needs at least 10", column=tl)
-    dt = np.diff(t)
-    if np.any(dt <= 0):
-        r = int(np.nonzero(dt <= 0)[0][0]) + 2
-        fail(name, file, f"time must be strictly increasing: {t[r - 1]!r} s follows "
-             f"{t[r - 2]!r} s", column=tl, row=r)
-    med = float(np.median(dt))
-    off = np.nonzero(np.abs(dt - med) > SAMPLING_TOLERANCE * med)[0]
-    if off.size:
-        r = int(off[0]) + 2
-        fail(name, file, f"lever runs must be sampled uniformly (the simulation steps on the "
-             f"samples): interval {dt[off[0]]:.6g} s differs from the median {med:.6g} s by "
-             f"more than {SAMPLING_TOLERANCE:.0%}", column=tl, row=r)
+    check_time_axis(name, file, t, tl, ("lever runs", "the simulation steps on the samples"))
+    med = float(np.median(np.diff(t)))
     L, F, s = cols["length_m"], cols["force_N"], cols["stim"]
     if np.any(L <= 0):
         r = int(np.nonzero(L <= 0)[0][0]) + 1
