@@ -6,7 +6,8 @@ Modules and their public names:
 * records: qrf_trajectory_table, qrm_trajectory_table, qrm_event_table
 * external: load_dataset, load_all, discover, run_table, Dataset, Run, ExternalDataError,
             targets
-* errors: ExternalDataError, fail (the one error of a user's dataset)
+* errors: ExternalDataError, fail, location, check_keys, check_columns, run_entries,
+          check_time_axis (the one error of a user's dataset and the checks every kind shares)
 * labfiles: read_run, read_ddf, write_ddf, to_si, LabFileError (Aurora DMC .ddf files, units
             other than SI, .csv.gz)
 * lever: load_lever, LeverDataset, LeverRun, stim_trains, error_window (SPEC section 7)

@@ -15,14 +15,25 @@ class ExternalDataError(ValueError):
         self.dataset, self.file, self.column, self.row = dataset, file, column, row
 
 
-def fail(dataset, file, what, column=None, row=None, line=None, key=None):
-    where = [f"dataset '{dataset}'", f"file '{file}'"]
+def location(file=None, key=None, column=None, row=None, line=None) -> list:
+    """The parts of an error's place, in order: file, key (as given, quoted by the caller),
+    column, row (with its file line) or the line alone."""
+    where = []
+    if file is not None:
+        where.append(f"file '{file}'")
     if key is not None:
         where.append(f"key {key}")
     if column is not None:
         where.append(f"column {column}")
     if row is not None:
         where.append(f"row {row}" + (f" (line {line})" if line is not None else ""))
+    elif line is not None:
+        where.append(f"line {line}")
+    return where
+
+
+def fail(dataset, file, what, column=None, row=None, line=None, key=None):
+    where = [f"dataset '{dataset}'", *location(file, key, column, row, line)]
     raise ExternalDataError(", ".join(where) + ": " + what, dataset, file, column or key, row)
 
 

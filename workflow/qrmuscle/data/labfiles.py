@@ -63,6 +63,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .errors import location
+
 DDF_FIRST_LINE = re.compile(r"DMC.*Data File")
 DDF_FREQUENCY = re.compile(r"^\s*Sample Frequency \(Hz\)\s*:\s*(\S+)")
 DDF_SECTIONS = ("Calibration Data:", "Test Comments:", "Protocol Array:", "Test Data in Volts:")
@@ -85,17 +87,8 @@ class LabFileError(ValueError):
                  key=None):
         self.what, self.file, self.column, self.contract = what, file, column, contract
         self.row, self.line, self.key = row, line, key
-        where = []
-        if file is not None:
-            where.append(f"file '{file}'")
-        if key is not None:
-            where.append(f"key '{key}'")
-        if column is not None:
-            where.append(f"column {self.column_label}")
-        if row is not None:
-            where.append(f"row {row}" + (f" (line {line})" if line is not None else ""))
-        elif line is not None:
-            where.append(f"line {line}")
+        where = location(file, None if key is None else f"'{key}'",
+                         None if column is None else self.column_label, row, line)
         super().__init__(", ".join(where) + ": " + what if where else what)
 
     @property
