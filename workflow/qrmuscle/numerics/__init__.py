@@ -7,9 +7,10 @@ Modules and their public names:
 
 * integrate: solve_batch, Events, BatchResult, STATUS_FAILED
 * least_squares: batched_lm, NonFiniteStart
+* matrix_exp: expm (a small matrix's exponential without scipy.linalg)
 * qrm_kernel: qrm_lanes (numba; imported only by the sweeps and the benchmark)
 * stiffness: predicted_steps, predicted_prephase_steps, stiffness_message
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
-__all__ = ["integrate", "least_squares", "qrm_kernel", "stiffness"]
+__all__ = ["integrate", "least_squares", "matrix_exp", "qrm_kernel", "stiffness"]

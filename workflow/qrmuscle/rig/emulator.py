@@ -41,6 +41,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..numerics.matrix_exp import expm
 from ..physics.model import ae_force_N, pde_damping_N_s_m
 from ..physics.theory import G_M_S2, PAPER_MUSCLE
 
@@ -194,8 +195,6 @@ def controller_loop_radius(rig: "Rig", k_SE_N_m, d_N_s_m, control_rate_Hz=None) 
     hold over dt = 1 / control_rate_Hz.  Stable only if the radius is below 1; d dt / m1 << 1
     and k_SE dt^2 / m1 << 1 are its two limits.  Quantisation and Coulomb friction left out.
     """
-    from scipy.linalg import expm
-
     rate = float(control_rate_Hz or rig.control_rate_Hz)
     dt = 1.0 / rate
     m1 = float(rig.motor_mass_kg)
