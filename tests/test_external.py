@@ -354,6 +354,68 @@ def test_load_all_reports_every_bad_dataset_and_ignores_folders_without_yaml(tmp
     assert list(load_all(tmp_path)) == ["good"]
 
 
+def _same(x, y, where="datasets"):
+    """Deep equality of loaded datasets: dataclass fields, containers, tables (values and
+    dtypes), arrays (NaN where NaN), scalars of the same type."""
+    import dataclasses
+
+    import pandas as pd
+
+    if isinstance(x, (pd.DataFrame, pd.Series)):
+        assert type(x) is type(y) and x.equals(y), where
+        if isinstance(x, pd.DataFrame):
+            assert list(x.dtypes) == list(y.dtypes), where
+    elif isinstance(x, np.ndarray):
+        assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), where
+    elif dataclasses.is_dataclass(x):
+        assert type(x) is type(y), where
+        for f in dataclasses.fields(x):
+            _same(getattr(x, f.name), getattr(y, f.name), f"{where}.{f.name}")
+    elif isinstance(x, dict):
+        assert list(x) == list(y), where
+        for k in x:
+            _same(x[k], y[k], f"{where}[{k!r}]")
+    elif isinstance(x, (list, tuple)):
+        assert type(x) is type(y) and len(x) == len(y), where
+        for i, (a, b) in enumerate(zip(x, y)):
+            _same(a, b, f"{where}[{i}]")
+    elif isinstance(x, float) and np.isnan(x):
+        assert isinstance(y, float) and np.isnan(y), where
+    else:
+        assert type(x) is type(y) and x == y, (where, x, y)
+
+
+def test_the_parse_cache_gives_the_validated_datasets_and_follows_every_file(tmp_path,
+                                                                            monkeypatch):
+    """load_all(cache_dir=...) (the workflow's parse): a second call reads the cache, and
+    gives what validation gives; an edited run file is validated again (a bad value refused
+    as without the cache, nothing cached for it), a damaged cache is rebuilt."""
+    root, cache = tmp_path / "ext", tmp_path / "cache"
+    fv_dataset(root, name="good")
+    rec_dataset(root, name="rec")
+    shutil.copytree(REPO / "data" / "external" / "reuvers2025_GMs1", root / "reuvers2025_GMs1")
+    fresh = load_all(root)
+    first = load_all(root, cache_dir=cache)
+    (kept,) = cache.glob("external-*.pickle")
+    _same(fresh, first)
+    import qrmuscle.data.external as external
+
+    with monkeypatch.context() as m:  # read back: no file is read or validated again
+        m.setattr(external, "load_dataset", lambda folder: pytest.fail(f"{folder} re-read"))
+        _same(fresh, load_all(root, cache_dir=cache))
+    assert list(cache.glob("external-*.pickle")) == [kept]
+    run_file = sorted((root / "rec").glob("*.csv"))[0]
+    text = run_file.read_text()
+    _replace_line(root / "rec", run_file.name, 2, "0.001,nan,1.0,0.0")
+    with pytest.raises(ExternalDataError, match="dataset 'rec'"):
+        load_all(root, cache_dir=cache)
+    assert list(cache.glob("external-*.pickle")) == [kept]  # the bad state is not cached
+    run_file.write_text(text)
+    kept.write_bytes(b"not a pickle")
+    _same(fresh, load_all(root, cache_dir=cache))
+    assert kept.read_bytes()[:1] == b"\x80"  # rebuilt: a pickle again
+
+
 # --- the shipped examples -------------------------------------------------------------------
 
 

@@ -5,7 +5,7 @@
 
 from qrmuscle.data import external as _external  # noqa: E402
 
-EXTERNAL = _external.load_all()
+EXTERNAL = _external.load_all(cache_dir=".snakemake/qrmuscle")
 _QR = [n for n in sorted(EXTERNAL) if EXTERNAL[n].kind != "lever"]  # lever: lever.smk
 # data the structure fit cannot use (structure.dataset_problems) are not refused: their
 # points and fits are made, their structure.parquet rows are flagged with the reason

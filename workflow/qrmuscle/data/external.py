@@ -19,6 +19,7 @@ and a second row with F_AE,max free, as for the hardware).
 from __future__ import annotations
 
 import math
+import pickle
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -278,11 +279,27 @@ def discover(root=EXTERNAL_DIR) -> list[Path]:
     return sorted(p.parent for p in Path(root).glob("*/dataset.yaml"))
 
 
-def load_all(root=EXTERNAL_DIR) -> dict:
+def load_all(root=EXTERNAL_DIR, cache_dir=None) -> dict:
     """{name: Dataset} of every dataset under ``root``, all validated; one error listing
-    every bad dataset otherwise."""
+    every bad dataset otherwise.
+
+    ``cache_dir`` (the workflow passes ``.snakemake/qrmuscle``): keep the validated datasets
+    there, keyed by ``datasets_digest``, so a parse whose datasets and library are unchanged
+    reads them back (0.02 s) instead of reading and validating every file again (0.8 s for the
+    shipped lever datasets' 119 gzipped runs, paid by every snakemake call and on a cluster by
+    every job).  Only datasets that passed validation are kept; a bad one is refused as
+    without the cache.
+    """
+    folders = discover(root)
+    cached = _cache_path(cache_dir, folders) if cache_dir is not None else None
+    if cached is not None and cached.is_file():
+        try:
+            with cached.open("rb") as f:
+                return pickle.load(f)
+        except Exception:  # noqa: BLE001  (a damaged cache is rebuilt, never trusted)
+            pass
     out, errs = {}, []
-    for folder in discover(root):
+    for folder in folders:
         try:
             out[folder.name] = load_dataset(folder)
         except ExternalDataError as e:
@@ -290,7 +307,54 @@ def load_all(root=EXTERNAL_DIR) -> dict:
     if errs:
         raise ExternalDataError(f"invalid external data under {root}/:\n  - "
                                 + "\n  - ".join(errs))
+    if cached is not None:
+        _write_cache(cached, out)
     return out
+
+
+CACHE_VERSION = b"qrmuscle external datasets cache 1"
+
+
+def datasets_digest(folders) -> str:
+    """sha256 over what a parse's datasets depend on: every file under the dataset folders
+    (relative name and bytes), the whole library's source (``io.sources``), and the Python,
+    NumPy and pandas versions (the pickle's readers)."""
+    import hashlib
+    import sys
+
+    from ..io.sources import all_modules, source_sha256
+
+    h = hashlib.sha256(CACHE_VERSION)
+    h.update(f"{sys.version}|{np.__version__}|{pd.__version__}|".encode())
+    h.update(source_sha256(all_modules()).encode())
+    for folder in folders:
+        folder = Path(folder)
+        for f in sorted(p for p in folder.rglob("*") if p.is_file()):
+            h.update(b"\0" + str(f.relative_to(folder.parent)).encode() + b"\0")
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _cache_path(cache_dir, folders) -> Path:
+    return Path(cache_dir) / f"external-{datasets_digest(folders)}.pickle"
+
+
+def _write_cache(path: Path, datasets: dict) -> None:
+    """Write atomically (a concurrent parse reads a whole file or none) and drop older ones."""
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".external-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(datasets, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    for old in path.parent.glob("external-*.pickle"):
+        if old != path:
+            old.unlink(missing_ok=True)
 
 
 # --- tables -----------------------------------------------------------------------------------
