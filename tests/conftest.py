@@ -19,6 +19,34 @@ def geometry():
     return protocols.Geometry()
 
 
+# --- two workers (pytest-xdist, `-n 2 --dist loadgroup` in pyproject.toml) ------------------
+
+# Test files that share a session fixture's workflow run go to one worker together, so the run is
+# made once; every other file is a group of its own (its module fixtures are made once too).
+SHARED_RUNS = {
+    "test_pipeline": "tiny_run",
+    "test_trust": "tiny_run",
+    "test_beyond": "tiny_run",
+    "test_readme_numbers": "readme_run",
+    "test_structure": "readme_run",
+}
+
+
+# The longest groups first (by `--durations`), so neither worker is left with one at the end.
+LONGEST_FIRST = ["tiny_run", "readme_run", "test_reruns", "test_lever", "test_properties",
+                 "test_sweep", "test_slurm_cleanup"]
+
+
+def pytest_collection_modifyitems(config, items):
+    def group(item):
+        return SHARED_RUNS.get(item.path.stem, item.path.stem)
+
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(group(item)))
+    rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(group(item), len(rank)))  # stable: file order kept
+
+
 # --- workflow runs shared between test files (issue 23) -------------------------------------
 
 

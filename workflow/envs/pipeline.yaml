@@ -26,6 +26,7 @@ dependencies:
       - dill==0.4.1
       - docutils==0.22.4
       - dpath==2.2.0
+      - execnet==2.1.2
       - fastjsonschema==2.22.3
       - flexcache==0.3
       - flexparser==0.4
@@ -66,6 +67,7 @@ dependencies:
       - Pygments==2.21.0
       - pyparsing==3.3.3
       - pytest==9.2.0
+      - pytest-xdist==3.9.0
       - python-dateutil==4.0.0
       - pytokens==0.4.1
       - PyYAML==6.0.4
