@@ -5,6 +5,8 @@ any integration.
 
 Modules and their public names:
 
+* filters: butter_lowpass_ba, lfilter_zero_state, savgol_filter_interp,
+  find_peaks_height_prominence (scipy.signal's, to the bit, without importing it)
 * integrate: solve_batch, Events, BatchResult, STATUS_FAILED
 * least_squares: batched_lm, NonFiniteStart
 * qrm_kernel: qrm_lanes (numba; imported only by the sweeps and the benchmark)
@@ -12,4 +14,4 @@ Modules and their public names:
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
-__all__ = ["integrate", "least_squares", "qrm_kernel", "stiffness"]
+__all__ = ["filters", "integrate", "least_squares", "qrm_kernel", "stiffness"]
