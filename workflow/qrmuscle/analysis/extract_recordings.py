@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..numerics.filters import find_peaks_height_prominence, savgol_filter_interp
 from .extract_common import PEAK_MINIMUM, PEAK_OVERDAMPED, ExtractionError
 
 
@@ -20,9 +21,8 @@ def differentiate(x, dt_s, window_s, polyorder):
     A least-squares polynomial of order ``polyorder`` over a centred window of ``window_s``
     (rounded to an odd number of samples, at least polyorder + 2): zero phase, so peaks are not
     shifted in time; it removes the encoders' quantisation steps (5 um / 1 ms = 5 mm/s).
+    scipy.signal's savgol_filter (mode "interp") to the bit, from numerics.filters.
     """
-    from scipy.signal import savgol_filter
-
     n = int(round(window_s / dt_s)) | 1
     n = max(n, polyorder + 2 + (polyorder + 2) % 2 - 1)
     if n % 2 == 0:
@@ -30,8 +30,8 @@ def differentiate(x, dt_s, window_s, polyorder):
     x = np.asarray(x, dtype=float)
     if x.shape[-1] < n:
         raise ExtractionError(f"recording of {x.shape[-1]} samples is shorter than the filter ({n})")
-    smooth = savgol_filter(x, n, polyorder, deriv=0, mode="interp")
-    deriv = savgol_filter(x, n, polyorder, deriv=1, delta=dt_s, mode="interp")
+    smooth = savgol_filter_interp(x, n, polyorder, deriv=0)
+    deriv = savgol_filter_interp(x, n, polyorder, deriv=1, delta=dt_s)
     return smooth, deriv
 
 
@@ -82,16 +82,14 @@ def velocity_maxima(sig, rel_prominence=PEAK_REL_PROMINENCE, rel_height=PEAK_REL
     """Indices of the prominent shortening-velocity maxima after release (most negative v2).
 
     A maximum counts when it reaches ``rel_height`` of the absolute one and stands out by
-    ``rel_prominence`` of it.
+    ``rel_prominence`` of it (scipy.signal's find_peaks, from numerics.filters).
     """
-    from scipy.signal import find_peaks
-
     after = np.nonzero(sig["t"] > 0)[0]
     speed = -sig["v2"][after]
     top = float(np.max(speed))
     if not np.isfinite(top) or top <= 0:
         return after[:0], after[:0]
-    peaks, _ = find_peaks(speed, height=rel_height * top, prominence=rel_prominence * top)
+    peaks = find_peaks_height_prominence(speed, rel_height * top, rel_prominence * top)
     return after[peaks], after[int(np.argmax(speed))]
 
 
