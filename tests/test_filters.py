@@ -199,6 +199,16 @@ def test_find_peaks_bits_plateaus(values, height, prominence):
     assert got.dtype == np.intp and np.array_equal(got, _peaks_ref(x, height, prominence))
 
 
+def test_find_peaks_bits_with_nan():
+    """NaN samples (unordered: never a peak, they end a plateau and a prominence scan)."""
+    rng = np.random.default_rng(RNG_SEED + 45)
+    for _ in range(500):
+        x = np.round(rng.normal(size=rng.integers(3, 30)), 0)
+        x[rng.random(x.size) < 0.15] = np.nan
+        h, p = rng.uniform(-2, 1), rng.uniform(0, 2)
+        assert np.array_equal(filters.find_peaks_height_prominence(x, h, p), _peaks_ref(x, h, p))
+
+
 def test_find_peaks_bits_velocity_like():
     """Long smooth signals with quantised noise, as the velocity maxima see them."""
     rng = np.random.default_rng(RNG_SEED + 40)
