@@ -1,6 +1,7 @@
 """Benchmark the default target of two commits against each other, on this machine, in one go.
 
     python tools/bench_commits.py [OLD [NEW]] [--repeats N] [--exclude-lever] [--fresh-venv]
+                                  [--extra-muscle NAME]
 
 OLD defaults to cd53c7f (issue 23's reference), NEW to HEAD (the commit, not uncommitted edits).
 For every repeat and commit (the order alternates between repeats, so a load that drifts does
@@ -22,6 +23,13 @@ commits (mean over the repeats) and NEW / OLD; then the sum over rules, the CPU 
 process tree (snakemake and its jobs, from getrusage) and the wall time of the run.  The
 machine's load average before and after each run is printed with it: on a shared machine the
 absolute seconds move with the load, the ratios of runs made side by side much less.
+
+``--extra-muscle NAME`` (a muscle of ``config/muscles_zoo.yaml``): after the default run, each
+clone runs the default target again with that muscle added (``--configfile config/config.yaml
+<the muscle>``), which runs that muscle's jobs and the aggregates; a second table gives, per
+commit, the sum of the benchmarks' ``cpu_time`` over the jobs whose benchmark path names the
+muscle (issue 23's measure of an extra muscle), their count, and the CPU of the whole second
+call (getrusage: its parse, the muscle's jobs at their real CPU, the manifest).
 """
 
 from __future__ import annotations
@@ -96,8 +104,9 @@ def prepare(sha: str, where: Path, exclude_lever: bool, fresh_venv: bool, python
     return clone, python, removed
 
 
-def run_default(clone: Path, python: str, jobs: int, log: Path) -> dict:
-    """``snakemake -j<jobs>`` in the clone: wall seconds, CPU of the process tree, load."""
+def run_default(clone: Path, python: str, jobs: int, log: Path, extra=()) -> dict:
+    """``snakemake -j<jobs> [extra...]`` in the clone: wall seconds, CPU of the process tree,
+    load."""
     bindir = Path(python).parent
     snakemake = bindir / "snakemake"
     if not snakemake.exists():
@@ -109,7 +118,7 @@ def run_default(clone: Path, python: str, jobs: int, log: Path) -> dict:
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     with log.open("w") as fh:
-        rc = subprocess.run([str(snakemake), f"-j{jobs}"], cwd=clone, env=env, stdout=fh,
+        rc = subprocess.run([str(snakemake), f"-j{jobs}", *extra], cwd=clone, env=env, stdout=fh,
                             stderr=subprocess.STDOUT).returncode
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -118,6 +127,32 @@ def run_default(clone: Path, python: str, jobs: int, log: Path) -> dict:
         raise SystemExit(f"snakemake failed in {clone} (exit {rc}); log {log}:\n{tail}")
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     return {"wall_s": wall, "tree_cpu_s": cpu, "load": (load0, os.getloadavg()[0])}
+
+
+def muscle_seconds(results: Path, muscle: str, column: str) -> tuple[float, int]:
+    """Sum of ``column`` over the benchmark files whose path names ``muscle``, and their count."""
+    total, n = 0.0, 0
+    for f in sorted((results / "benchmarks" / "rules").rglob("*.tsv")):
+        if muscle in f.relative_to(results).as_posix():
+            with f.open() as fh:
+                total += sum(float(r[column]) for r in csv.DictReader(fh, delimiter="\t"))
+            n += 1
+    return total, n
+
+
+def add_muscle(clone: Path, name: str) -> Path:
+    """A config file with muscle ``name`` of the clone's config/muscles_zoo.yaml."""
+    import yaml
+
+    zoo = yaml.safe_load((clone / "config" / "muscles_zoo.yaml").read_text())["muscles"]
+    if name in yaml.safe_load((clone / "config" / "config.yaml").read_text())["muscles"]:
+        raise SystemExit(f"--extra-muscle {name}: already in the default config")
+    if name not in zoo:
+        raise SystemExit(f"--extra-muscle {name}: not in config/muscles_zoo.yaml "
+                         f"(there: {', '.join(sorted(zoo))})")
+    path = clone.parent / f"extra_{name}.yaml"
+    path.write_text(yaml.safe_dump({"muscles": {name: zoo[name]}}))
+    return path
 
 
 def _short(subject: str, width: int = 60) -> str:
@@ -149,6 +184,8 @@ def main(argv=None) -> int:
                     help="interpreter whose environment runs the clones (default: this one)")
     ap.add_argument("--column", default="cpu_time", choices=("cpu_time", "s"),
                     help="benchmark column summed per rule (default cpu_time)")
+    ap.add_argument("--extra-muscle", metavar="NAME",
+                    help="then add this muscle of config/muscles_zoo.yaml and measure its jobs")
     ap.add_argument("--keep", action="store_true", help="keep the clones (paths printed)")
     ap.add_argument("--out", type=Path, help="also write the table to this file")
     a = ap.parse_args(argv)
@@ -170,6 +207,7 @@ def main(argv=None) -> int:
                   file=sys.stderr)
 
     runs = defaultdict(list)  # label -> list of (rules, n_files, run)
+    extra = defaultdict(list)  # label -> list of (muscle's benchmark sum, its jobs, run)
     removed = {}
     order = ["old", "new"]
     for r in range(a.repeats):
@@ -186,6 +224,15 @@ def main(argv=None) -> int:
                 runs[label].append((rules, n, run))
                 print(f"  wall {run['wall_s']:.1f} s, {n} jobs, load {run['load'][0]:.1f} -> "
                       f"{run['load'][1]:.1f}", file=sys.stderr, flush=True)
+                if a.extra_muscle:
+                    cfg = add_muscle(clone, a.extra_muscle)
+                    more = run_default(clone, py, a.jobs, tmp / "snakemake_extra.log",
+                                       ("--configfile", "config/config.yaml", str(cfg)))
+                    sec, k = muscle_seconds(clone / "results", a.extra_muscle, a.column)
+                    extra[label].append((sec, k, more))
+                    print(f"  + {a.extra_muscle}: {k} jobs, {sec:.1f} s benchmark {a.column}, "
+                          f"{more['tree_cpu_s']:.1f} s CPU of the call", file=sys.stderr,
+                          flush=True)
             finally:
                 if a.keep:
                     print(f"  kept {tmp}", file=sys.stderr)
@@ -236,6 +283,25 @@ def main(argv=None) -> int:
                                   f"{x[2]['load'][1]:.1f})" for x in runs[lab])
             for lab in order),
     ]
+    if a.extra_muscle:
+        def emean(label, i, key=None):
+            xs = [x[i] if key is None else x[i][key] for x in extra[label]]
+            return sum(xs) / len(xs)
+
+        sec = {lab: emean(lab, 0) for lab in extra}
+        k = {lab: emean(lab, 1) for lab in extra}
+        cpu = {lab: emean(lab, 2, "tree_cpu_s") for lab in extra}
+        lines += [
+            "",
+            f"Extra muscle `{a.extra_muscle}` (the default target again with it added):",
+            "",
+            "| | old | new | new / old |",
+            "| --- | ---: | ---: | ---: |",
+            f"| its jobs' benchmark {a.column} ({k['old']:.0f} / {k['new']:.0f} jobs) | "
+            f"{fmt(sec['old'])} | {fmt(sec['new'])} | {ratio(sec['new'], sec['old'])} |",
+            f"| CPU of the whole second call (getrusage) | {fmt(cpu['old'])} | {fmt(cpu['new'])} "
+            f"| {ratio(cpu['new'], cpu['old'])} |",
+        ]
     text = "\n".join(lines)
     print(text)
     if a.out:
