@@ -49,3 +49,17 @@ def test_rule_seconds_refuses_a_missing_column(tmp_path):
         bench.rule_seconds(tmp_path, "cpu")
     with pytest.raises(SystemExit, match="no rule benchmarks"):
         bench.rule_seconds(tmp_path / "empty", "s")
+
+
+def test_an_extra_muscles_jobs_are_its_own_files(tmp_path):
+    """--extra-muscle sums the files of that muscle only: its wildcard as file stem or folder,
+    or a stem beginning with it (beyond_design's "<muscle>_design"), never a longer name's."""
+    rules = tmp_path / "benchmarks" / "rules"
+    _tsv(rules / "emulate_qrf" / "rat.tsv", 2.0, 1.5)
+    _tsv(rules / "beyond_design" / "rat_design.tsv", 2.0, 0.5)
+    _tsv(rules / "emulate_qrf" / "rat_gastrocnemius.tsv", 2.0, 4.0)
+    _tsv(rules / "beyond_design" / "rat_gastrocnemius_design.tsv", 2.0, 8.0)
+    _tsv(rules / "sweep" / "rat" / "chunk_0.tsv", 1.0, 0.25)
+    _tsv(rules / "manifest.tsv", 0.5, 16.0)
+    assert bench.muscle_seconds(tmp_path, "rat", "cpu_time", ["rat_gastrocnemius"]) == (2.25, 3)
+    assert bench.muscle_seconds(tmp_path, "rat_gastrocnemius", "cpu_time", ["rat"]) == (12.0, 2)

@@ -129,15 +129,30 @@ def run_default(clone: Path, python: str, jobs: int, log: Path, extra=()) -> dic
     return {"wall_s": wall, "tree_cpu_s": cpu, "load": (load0, os.getloadavg()[0])}
 
 
-def muscle_seconds(results: Path, muscle: str, column: str) -> tuple[float, int]:
-    """Sum of ``column`` over the benchmark files whose path names ``muscle``, and their count."""
+def muscle_seconds(results: Path, muscle: str, column: str, others=()) -> tuple[float, int]:
+    """Sum of ``column`` over the muscle's benchmark files, and their count.  A file is the
+    muscle's when a folder or the file's stem is its name or the stem starts with it and "_"
+    (``beyond_design/<muscle>_design.tsv``), unless a longer name of ``others`` (the config's
+    other muscles: "rat" against "rat_gastrocnemius") claims it."""
+    names = sorted({muscle, *others}, key=len, reverse=True)
+
+    def owner(part: str):
+        return next((m for m in names if part == m or part.startswith(m + "_")), None)
+
     total, n = 0.0, 0
     for f in sorted((results / "benchmarks" / "rules").rglob("*.tsv")):
-        if muscle in f.relative_to(results).as_posix():
+        parts = [*f.relative_to(results / "benchmarks" / "rules").parent.parts, f.stem]
+        if muscle in (owner(x) for x in parts):
             with f.open() as fh:
                 total += sum(float(r[column]) for r in csv.DictReader(fh, delimiter="\t"))
             n += 1
     return total, n
+
+
+def default_muscles(clone: Path) -> list[str]:
+    import yaml
+
+    return list(yaml.safe_load((clone / "config" / "config.yaml").read_text())["muscles"])
 
 
 def add_muscle(clone: Path, name: str) -> Path:
@@ -145,7 +160,7 @@ def add_muscle(clone: Path, name: str) -> Path:
     import yaml
 
     zoo = yaml.safe_load((clone / "config" / "muscles_zoo.yaml").read_text())["muscles"]
-    if name in yaml.safe_load((clone / "config" / "config.yaml").read_text())["muscles"]:
+    if name in default_muscles(clone):
         raise SystemExit(f"--extra-muscle {name}: already in the default config")
     if name not in zoo:
         raise SystemExit(f"--extra-muscle {name}: not in config/muscles_zoo.yaml "
@@ -228,7 +243,8 @@ def main(argv=None) -> int:
                     cfg = add_muscle(clone, a.extra_muscle)
                     more = run_default(clone, py, a.jobs, tmp / "snakemake_extra.log",
                                        ("--configfile", "config/config.yaml", str(cfg)))
-                    sec, k = muscle_seconds(clone / "results", a.extra_muscle, a.column)
+                    sec, k = muscle_seconds(clone / "results", a.extra_muscle, a.column,
+                                            default_muscles(clone))
                     extra[label].append((sec, k, more))
                     print(f"  + {a.extra_muscle}: {k} jobs, {sec:.1f} s benchmark {a.column}, "
                           f"{more['tree_cpu_s']:.1f} s CPU of the call", file=sys.stderr,
