@@ -279,3 +279,27 @@ def test_kappa_crossing_on_a_sample_is_found_once():
     """A crossing that lands exactly on a sample counts once; touching zero is no crossing."""
     g = np.array([2.0, 1.0, 0.0, -1.0, -2.0, 0.0, -1.0, 0.0, 0.0, 3.0])
     np.testing.assert_array_equal(np.nonzero(extract_recordings._sign_changes(g))[0], [2, 8])
+
+
+def test_row_order_of_the_table_does_not_change_a_point(filt):
+    """The runs are read in run_id order, each in time order, whatever the table's row order:
+    a table written run by run (the rig's, read as it is) and the same rows shuffled (sorted
+    first) give the same points and kappa_v iso-points to the bit; runs of unequal length (no
+    common grid: filtered one by one) too."""
+    t = ms_grid(-0.1, 0.8)
+    runs = []
+    for i, (mass, a) in enumerate([(0.2, 1.0), (0.4, 0.7), (0.3, 1.3)]):
+        y2 = osc_y2(t) * a + (1 - a) * 0.15
+        y1 = 0.10 - 0.15 * np.maximum(t, 0)  # kappa_v = 1 + 0.15 / v2 crosses 0.25
+        runs.append(qrm_table(t, y2, 2.0 + 4.0 * np.minimum(np.maximum(t, 0), 0.2), mass=mass,
+                              run_id=i, y1=y1))
+    tab = pd.concat(runs, ignore_index=True)
+    for table in (tab, pd.concat([runs[0].iloc[:-40], *runs[1:]], ignore_index=True)):
+        mixed = table.sample(frac=1.0, random_state=7)
+        a = extract_recordings.recordings_qrm_points(table, filt, 0.1)
+        b = extract_recordings.recordings_qrm_points(mixed, filt, 0.1)
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+        ka = extract_recordings.recordings_kappa_points(table, filt, [0.25, 0.5], 1e-4)
+        kb = extract_recordings.recordings_kappa_points(mixed, filt, [0.25, 0.5], 1e-4)
+        pd.testing.assert_frame_equal(ka, kb, check_exact=True)
+    assert len(a) == 3 and len(ka) > 0

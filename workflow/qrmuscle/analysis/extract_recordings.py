@@ -175,9 +175,25 @@ def _run_keys(run):
     return {"seed": int(run["seed"].iloc[0])} if "seed" in run else {}
 
 
+def _sorted_runs(recordings):
+    """The recordings sorted by run_id, then time (one stable sort: equal times keep their
+    recorded order, as a stable sort of each run would), and each run's [start, end) rows."""
+    rid, t = recordings["run_id"].to_numpy(), recordings["time_s"].to_numpy()
+    in_order = rid.dtype.kind in "iuf" and t.dtype.kind in "iuf" and bool(np.all(
+        (rid[1:] > rid[:-1]) | ((rid[1:] == rid[:-1]) & (t[1:] >= t[:-1]))))
+    srt = recordings if in_order else recordings.sort_values(["run_id", "time_s"],
+                                                             kind="mergesort")
+    rid = srt["run_id"].to_numpy()
+    cut = np.flatnonzero(rid[1:] != rid[:-1]) + 1
+    return srt, np.r_[0, cut], np.r_[cut, rid.size]
+
+
 def _runs(recordings, where):
-    for run_id, run in recordings.groupby("run_id", sort=True):
-        yield run_id, run.sort_values("time_s", kind="mergesort"), f"{where} run_id={run_id}"
+    """(run_id, run, where) of every run in ascending run_id, its samples in time order."""
+    srt, starts, ends = _sorted_runs(recordings)
+    rid = srt["run_id"].to_numpy()
+    for a, b in zip(starts, ends):
+        yield rid[a], srt.iloc[a:b], f"{where} run_id={rid[a]}"
 
 
 def _runs_with_signals(recordings, filt, where):
@@ -185,10 +201,15 @@ def _runs_with_signals(recordings, filt, where):
     emulated rig, every seed and repeat) are filtered together, one Savitzky-Golay call per
     signal over a (runs, samples) array (row by row the same filter as ``run_signals``);
     others run by run."""
-    runs = list(_runs(recordings, where))
-    t0 = runs[0][1]["time_s"].to_numpy(dtype=float) if runs else None
-    same = runs and all(r["time_s"].size == t0.size and
-                        np.array_equal(r["time_s"].to_numpy(dtype=float), t0) for _, r, _ in runs)
+    srt, starts, ends = _sorted_runs(recordings)
+    rid = srt["run_id"].to_numpy()
+    runs = [(rid[a], srt.iloc[a:b], f"{where} run_id={rid[a]}") for a, b in zip(starts, ends)]
+    n = int(ends[0] - starts[0]) if runs else 0
+    same = bool(runs) and bool(np.all(ends - starts == n))
+    if same:
+        t_all = srt["time_s"].to_numpy(dtype=float).reshape(len(runs), n)
+        t0 = t_all[0]
+        same = bool(np.array_equal(t_all, np.broadcast_to(t0, t_all.shape)))
     has_y1 = "y1_m" in recordings and bool(np.all(np.isfinite(recordings["y1_m"])))
     if not same or len(runs) < 2:
         for run_id, run, w in runs:
@@ -197,8 +218,8 @@ def _runs_with_signals(recordings, filt, where):
     dt = _sample_interval(t0, runs[0][2])
     wnd, p = filt["velocity_window_s"], filt["velocity_polyorder"]
 
-    def stack(col):
-        return np.vstack([r[col].to_numpy(dtype=float) for _, r, _ in runs])
+    def stack(col):  # (runs, samples): row i is run i's column in time order
+        return srt[col].to_numpy(dtype=float).reshape(len(runs), n)
 
     F, _ = differentiate(stack("force_N"), dt, wnd, p)
     if "v2_m_s" in recordings:  # the recording chain's own velocities (see run_signals)
