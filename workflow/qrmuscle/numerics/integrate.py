@@ -787,3 +787,74 @@ def solve_batch(
         event_t=ev_t,
         event_y=ev_y,
     )
+
+
+def distinct_lanes(*columns):
+    """(first, inverse) of n lanes described by ``columns`` (each (n,) or (n, m)): ``first``
+    the index of the first lane of each group whose columns are bitwise equal, in lane
+    order, and ``inverse`` (n,) each lane's group, so that ``first[inverse]`` names for
+    every lane an identical one.  Bit patterns, not values, are compared: -0.0 and 0.0 or
+    two NaNs of different payloads are different lanes."""
+    n = np.shape(columns[0])[0]
+    key = np.ascontiguousarray(np.column_stack(
+        [np.asarray(c, dtype=float).reshape(n, -1) for c in columns]))
+    _, first, inverse = np.unique(key.view(np.uint64), axis=0, return_index=True,
+                                  return_inverse=True)
+    order = np.argsort(first, kind="stable")  # groups in the order of their first lane
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return first[order], rank[np.asarray(inverse).reshape(-1)]
+
+
+def _expand_lanes(res: BatchResult, inverse) -> BatchResult:
+    """The result of the distinct lanes ``res`` given to every lane: lane i gets the
+    result of distinct lane ``inverse[i]``, its events included (sorted by lane, time and
+    event, as ``solve_batch`` sorts them)."""
+    n = inverse.size
+    counts = np.bincount(res.event_lane, minlength=res.t.size)
+    starts = np.cumsum(counts) - counts
+    c = counts[inverse]
+    rows = np.repeat(starts[inverse], c) + (np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c))
+    return BatchResult(
+        t=res.t[inverse],
+        y=res.y[inverse],
+        params={k: v[inverse] for k, v in res.params.items()},
+        status=res.status[inverse],
+        message=[res.message[i] for i in inverse],
+        n_steps=res.n_steps[inverse],
+        n_rejected=res.n_rejected[inverse],
+        t_eval=res.t_eval,
+        y_eval=None if res.y_eval is None else res.y_eval[inverse],
+        event_lane=np.repeat(np.arange(n), c),
+        event_index=res.event_index[rows],
+        event_t=res.event_t[rows],
+        event_y=res.event_y[rows].reshape(-1, res.y.shape[1]),
+    )
+
+
+def solve_batch_distinct(rhs, t0, y0, t_end, params, rtol, atol, events=None, t_eval=None,
+                         max_steps=200_000, max_step=None, implicit=None) -> BatchResult:
+    """``solve_batch``, integrating each group of identical lanes once.
+
+    Lanes whose t0, y0, t_end, parameters, step bound and ``implicit`` flag are bitwise
+    equal are integrated once and the result given to each (a batch of many loads that share
+    one isometric pre-phase, or parameter sets repeated per load).  Since every lane is
+    integrated exactly as if it were alone, this returns what ``solve_batch`` returns,
+    bit for bit; ``rhs``, ``events.fun`` and ``events.on_terminal`` must depend on a lane
+    only through its (t, y, parameters), as ``solve_batch`` already assumes."""
+    y0 = np.asarray(y0, dtype=float)
+    n = y0.shape[0]
+    full = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,))  # noqa: E731
+    h_max = full(np.inf if max_step is None else max_step)
+    stiff = full(False if implicit is None else implicit)
+    first, inverse = distinct_lanes(full(t0), full(t_end), y0, h_max, stiff,
+                                    *(full(params[k]) for k in sorted(params)))
+    if first.size == n:
+        return solve_batch(rhs, t0, y0, t_end, params, rtol, atol, events=events,
+                           t_eval=t_eval, max_steps=max_steps, max_step=max_step,
+                           implicit=implicit)
+    sub = lambda v: full(v)[first]  # noqa: E731
+    res = solve_batch(rhs, sub(t0), y0[first], sub(t_end), {k: sub(v) for k, v in params.items()},
+                      rtol, atol, events=events, t_eval=t_eval, max_steps=max_steps,
+                      max_step=h_max[first], implicit=stiff[first] > 0.5)
+    return _expand_lanes(res, inverse)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..physics import model
-from ..numerics.integrate import STATUS_FAILED, Events, solve_batch
+from ..numerics.integrate import STATUS_FAILED, Events, solve_batch, solve_batch_distinct
 from ..numerics.stiffness import predicted_prephase_steps
 from ..physics.theory import G_M_S2, hyperbola_velocity_m_s
 
@@ -135,7 +135,9 @@ def isometric_prephase(muscle, geometry, solver, t_hold_s, n, t_eval=None, label
     # the held CE relaxes at the rate k_SE / d_PDE ~ k_SE / D_PDE,max near F_max (Eq. 13): a
     # stiff pre-phase (more explicit steps than solver.stiff_steps) runs on the implicit fallback
     n_pre = predicted_prephase_steps(muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m, t_hold_s)
-    res = solve_batch(
+    # the lanes of one parameter set are the same pre-phase (the load acts after release):
+    # integrated once per distinct lane, bit for bit what a lane alone would give
+    res = solve_batch_distinct(
         model.rhs_isometric,
         -t_hold_s,
         y0,
