@@ -241,7 +241,18 @@ def write_png(fig, path, prov: dict, dpi=150) -> None:
     """Save a matplotlib figure as PNG with provenance in a text chunk, atomically.
 
     Matplotlib's own 'Software' chunk is dropped so bytes depend only on content.
+
+    A figure laid out by ``fig.tight_layout()`` keeps a placeholder layout engine that does
+    nothing, yet makes ``savefig`` draw the whole figure once more before the real draw
+    (for a layout engine to run): it is dropped first, so such a figure is drawn once.
     """
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if type(engine) is PlaceHolderLayoutEngine:
+        fig.set_layout_engine(None)
+        if fig.get_layout_engine() is not None:  # rcParams asked for an engine: keep it as it was
+            fig.set_layout_engine(engine)
     path, tmp = _atomic_target(path)
     try:
         fig.savefig(
