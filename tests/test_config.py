@@ -398,3 +398,10 @@ def test_muscle_zoo_is_valid_and_spans_mouse_to_human():
         R, D = muscle_pde_parameters(cfg, name)
         sized = scale_to_muscle(rig, m["F_max_N"], m["k_SE_N_m"], D)
         assert controller_loop_radius(sized, m["k_SE_N_m"], D) < 1.0
+
+
+def test_the_schema_is_read_as_the_pure_python_loader_reads_it():
+    """load_schema takes libyaml's loader for speed: the same document as yaml.safe_load."""
+    from qrmuscle.checks.config import SCHEMA_PATH, load_schema
+
+    assert load_schema() == yaml.safe_load(SCHEMA_PATH.read_text())
