@@ -145,8 +145,9 @@ def test_a_figures_edit_reruns_the_figures_only_and_records_a_dirty_tree(clean_r
     assert sim.read_bytes() == sim_bytes  # not rerun: still the clean commit's artefact
     assert read_provenance(sim)["dirty"] is False
     # the restored module is the committed one again: the figures rerun back to clean bytes
+    # (all of them are planned; fig7, the one checked, is made)
     assert _plan(repo, wd, env) == FIGURE_EDIT
-    snakemake(wd, "-j2", repo=repo, env=env)
+    snakemake(wd, "-j2", str(fig.relative_to(wd)), repo=repo, env=env)
     prov = read_provenance(fig)
     assert prov["dirty"] is False and prov["source_sha256"] == fig_source
 
