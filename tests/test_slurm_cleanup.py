@@ -38,7 +38,8 @@ def test_watchdog_stops_the_marked_processes_when_its_parent_is_killed(tmp_path)
 import importlib.util, subprocess, sys, time
 spec = importlib.util.spec_from_file_location("r", {str(SCRIPT)!r})
 r = importlib.util.module_from_spec(spec); spec.loader.exec_module(r)
-r.start_watchdog({marker!r}, __import__("pathlib").Path({str(tmp_path / "watchdog.log")!r}))
+r.start_watchdog({marker!r}, __import__("pathlib").Path({str(tmp_path / "watchdog.log")!r}),
+                 grace_s=2.0)  # the check's 20 s SIGTERM-to-SIGKILL grace, shortened
 env = dict(__import__("os").environ, QRM_SLURM_CHECK={marker!r})
 for code in ("import time; time.sleep(300)",
              "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); time.sleep(300)"):

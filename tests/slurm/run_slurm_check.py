@@ -469,7 +469,10 @@ def _wait_gone(pids: list[int], timeout_s: float) -> list[int]:
     return alive
 
 
-def kill_marked(marker: str, grace_s: float = 20.0) -> list[str]:
+KILL_GRACE_S = 20.0  # SIGTERM, then SIGKILL what is left after this long
+
+
+def kill_marked(marker: str, grace_s: float = KILL_GRACE_S) -> list[str]:
     """SIGTERM every process carrying the marker, SIGKILL what is left after ``grace_s``;
     each kill on its own (a failed one does not stop the others). What was done, as lines."""
     done = []
@@ -485,7 +488,7 @@ def kill_marked(marker: str, grace_s: float = 20.0) -> list[str]:
     return done
 
 
-def watchdog(parent: int, marker: str, logfile: str) -> int:
+def watchdog(parent: int, marker: str, logfile: str, grace_s: float = KILL_GRACE_S) -> int:
     """Runs as its own process in its own session: waits for ``parent`` (the check) to end,
     however it ends (SIGKILL included), then stops whatever still carries the run's marker:
     daemons, Snakemake drivers, job steps. Its output goes to ``logfile`` only."""
@@ -496,17 +499,19 @@ def watchdog(parent: int, marker: str, logfile: str) -> int:
     born = _start_time(parent)
     while born is not None and _start_time(parent) == born:
         time.sleep(0.5)
-    for line in kill_marked(marker):
+    for line in kill_marked(marker, grace_s):
         log(f"watchdog: {line}")
     return 0
 
 
-def start_watchdog(marker: str, logfile: Path) -> subprocess.Popen:
+def start_watchdog(marker: str, logfile: Path, grace_s: float = KILL_GRACE_S) -> subprocess.Popen:
     """The clean-up that survives the check's death (issue 22): a separate process, outside
-    the caller's process group, without the marker in its environment, stdio not inherited."""
+    the caller's process group, without the marker in its environment, stdio not inherited.
+    ``grace_s``: SIGTERM to SIGKILL (the check's 20 s; its test passes a shorter one)."""
     return subprocess.Popen(
         [sys.executable, str(Path(__file__).resolve()), "--watchdog", str(os.getpid()),
-         "--marker", marker, "--watchdog-log", str(logfile)],
+         "--marker", marker, "--watchdog-log", str(logfile), "--watchdog-grace-s",
+         repr(float(grace_s))],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         start_new_session=True, close_fds=True,
     )
@@ -653,9 +658,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     ap.add_argument("--watchdog", type=int, help=argparse.SUPPRESS)  # internal: parent PID
     ap.add_argument("--watchdog-log", help=argparse.SUPPRESS)
+    ap.add_argument("--watchdog-grace-s", type=float, default=KILL_GRACE_S, help=argparse.SUPPRESS)
     opts = ap.parse_args(argv)
     if opts.watchdog:
-        return watchdog(opts.watchdog, opts.marker, opts.watchdog_log)
+        return watchdog(opts.watchdog, opts.marker, opts.watchdog_log, opts.watchdog_grace_s)
     variants = opts.variant or [("profile", [])]
 
     global LOG_FILE
