@@ -341,17 +341,9 @@ def _cache_path(cache_dir, folders) -> Path:
 
 def _write_cache(path: Path, datasets: dict) -> None:
     """Write atomically (a concurrent parse reads a whole file or none) and drop older ones."""
-    import os
-    import tempfile
+    from ..io.artefacts import atomic_write_bytes
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".external-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            pickle.dump(datasets, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    atomic_write_bytes(path, pickle.dumps(datasets, protocol=pickle.HIGHEST_PROTOCOL))
     for old in path.parent.glob("external-*.pickle"):
         if old != path:
             old.unlink(missing_ok=True)

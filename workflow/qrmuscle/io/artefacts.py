@@ -306,9 +306,18 @@ def manifest_rows(paths) -> dict:
 
 def atomic_write_text(path, text: str) -> None:
     """Write a text artefact atomically (the markdown tables)."""
+    _atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write bytes atomically: a concurrent reader sees the whole file or none."""
+    _atomic_write(path, lambda tmp: tmp.write_bytes(data))
+
+
+def _atomic_write(path, write) -> None:
     path, tmp = _atomic_target(path)
     try:
-        tmp.write_text(text)
+        write(tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
