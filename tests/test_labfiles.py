@@ -323,20 +323,22 @@ def _analyse(ds):
                             CFG["fit"])
 
 
-@pytest.fixture(scope="module")
-def si_example(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("si") / "example_model_qrm"
-    shutil.copytree(EXAMPLE, folder)
+def _si_copy(tmp_path_factory, src):
+    """A shipped SI dataset copied under its own name, loaded and analysed."""
+    folder = tmp_path_factory.mktemp("si") / src.name
+    shutil.copytree(src, folder)
     ds = external.load_dataset(folder)
     return ds, _analyse(ds)
+
+
+@pytest.fixture(scope="module")
+def si_example(tmp_path_factory):
+    return _si_copy(tmp_path_factory, EXAMPLE)
 
 
 @pytest.fixture(scope="module")
 def si_rig(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("si") / "example_rig_qrm"
-    shutil.copytree(RIG, folder)
-    ds = external.load_dataset(folder)
-    return ds, _analyse(ds)
+    return _si_copy(tmp_path_factory, RIG)
 
 
 # n_maxima counts local maxima of the filtered velocity; example_model_qrm's 1.4 kg run (y2
