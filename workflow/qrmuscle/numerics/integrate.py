@@ -814,7 +814,8 @@ def _expand_lanes(res: BatchResult, inverse) -> BatchResult:
     counts = np.bincount(res.event_lane, minlength=res.t.size)
     starts = np.cumsum(counts) - counts
     c = counts[inverse]
-    rows = np.repeat(starts[inverse], c) + (np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c))
+    rows = (np.repeat(starts[inverse], c)  # each lane's events: its group's rows, in order
+            + np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c))
     return BatchResult(
         t=res.t[inverse],
         y=res.y[inverse],

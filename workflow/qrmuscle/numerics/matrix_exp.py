@@ -47,8 +47,9 @@ def _pade_uv(A, m):
 
 def expm(M) -> np.ndarray:
     """exp(M) of a square matrix: Higham's (2005) scaling and squaring with Pade degree 3, 5,
-    7, 9 or 13 chosen by the 1-norm, then s squarings.  It agrees with ``scipy.linalg.expm``
-    to rounding and is as accurate (tests/test_matrix_exp.py)."""
+    7, 9 or 13 chosen by the 1-norm, then s squarings.  On matrices of known exponential its
+    error is at most twice ``scipy.linalg.expm``'s; on generic ones of 1-norm up to about 4 the
+    two agree to 1e-13 (tests/test_matrix_exp.py)."""
     M = np.asarray(M, dtype=float)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise ValueError(f"expm needs a square matrix, got shape {M.shape}")
