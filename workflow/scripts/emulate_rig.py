@@ -1,6 +1,10 @@
 """Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4), every
 run once per report seed (hw.seeds, all seeds advanced together; column ``seed``)."""
 
+from qrmuscle.io.warm import hand_over
+
+hand_over(globals())  # a warm local run: the server's fork runs this script (io/warm.py)
+
 import numpy as np
 
 from qrmuscle.io.artefacts import read_parquet, write_parquet

@@ -1,6 +1,10 @@
 """Rules fig3_qrf, fig4_qrm, fig5_hw_trajectories, fig6_sim_trajectories, fig7_kappa: the
 figure ``params.figure`` of the registry ``qrmuscle.report.figures.FIGURES``."""
 
+from qrmuscle.io.warm import hand_over
+
+hand_over(globals())  # a warm local run: the server's fork runs this script (io/warm.py)
+
 import matplotlib.pyplot as plt
 
 from qrmuscle.report import figures

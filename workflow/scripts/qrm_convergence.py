@@ -1,6 +1,10 @@
 """Rule qrm_convergence: every QR_M mass integrated to the fixed time qrm.convergence_horizon_s
 without the stop event; the state there against the kappa_v = 0 hyperbola (Eq. 7)."""
 
+from qrmuscle.io.warm import hand_over
+
+hand_over(globals())  # a warm local run: the server's fork runs this script (io/warm.py)
+
 import numpy as np
 
 from qrmuscle.io.artefacts import read_parquet, write_parquet

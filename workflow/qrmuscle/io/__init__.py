@@ -9,7 +9,10 @@ Modules and their public names:
 * sources: script_source_sha256, source_sha256, module_closure, all_modules, checkout_mismatch
 * smk: snakemake_or_mock, setup, prov, params_dict, inputs_dict
 * mock: mock_snakemake (debugging only, never a results dependency)
+* warm: hand_over, start_server, stop_server, read_jobs, job_cpu_s (the warm start of script
+        jobs; its server imports every library module by name to have it loaded before it
+        forks, the one reach above this floor, and calls none; never a results dependency)
 """
 
 # The modules (nothing is imported here, so the package stays light to import).
-__all__ = ["artefacts", "sources", "smk", "mock"]
+__all__ = ["artefacts", "sources", "smk", "mock", "warm"]

@@ -1,0 +1,262 @@
+"""The warm start of script jobs (qrmuscle.io.warm, issue 23): a job handed to the server runs
+in a fork of it, with the client's descriptors, directory, arguments and exit status; a job the
+server must not run (another environment, another library) runs cold in its client; a killed
+client's child is killed; every job is accounted.  The byte identity of a warm run with a cold
+one is tests/test_trust.py's (the cold -j1 against the warm -j2 run)."""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from qrmuscle.io import warm
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPTS = REPO / "workflow" / "scripts"
+
+# A stand-in for a Snakemake script job: the object hand_over reads, then what the job does.
+JOB = '''
+import types
+snakemake = types.SimpleNamespace(rule="test_rule", wildcards={"muscle": "m"})
+from qrmuscle.io.warm import hand_over
+hand_over(globals())
+import json, os, sys, time
+import qrmuscle.io.warm as w
+out = sys.argv[1]
+what = sys.argv[2]
+print("hello from the job", flush=True)
+print("and its stderr", file=sys.stderr, flush=True)
+info = {"pid": os.getpid(), "ppid": os.getppid(), "in_child": w._IN_CHILD, "argv": sys.argv,
+        "cwd": os.getcwd(), "pandas_loaded": "pandas" in sys.modules}
+with open(out, "w") as f:
+    json.dump(info, f)
+if what == "burn":
+    t = time.process_time()
+    while time.process_time() - t < 0.3:
+        pass
+elif what == "exit3":
+    raise SystemExit(3)
+elif what == "raise":
+    raise RuntimeError("the job failed on purpose")
+elif what == "sleep":
+    time.sleep(60)
+'''
+
+
+def _wait_for(predicate, timeout_s):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _alive(pid: int) -> bool:
+    """Running (not gone, not a zombie)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """A server as start_server makes it, parented by this test process; yields (env of its
+    jobs, its pid, jobs.tsv)."""
+    if warm.usable():
+        pytest.skip(f"no warm start here: {warm.usable()}")
+    d = tmp_path_factory.mktemp("warm")
+    sock = str(Path(os.path.realpath("/tmp")) / f"qrmw-test-{os.getpid()}")
+    jobs = d / "jobs.tsv"
+    jobs.write_text(warm.JOBS_HEADER)
+    env = dict(os.environ)
+    env.pop(warm.DISABLE_VAR, None)
+    env.update({warm.SOCKET_VAR: sock, warm.JOBS_VAR: str(jobs), warm.RUN_VAR: "test-run"})
+    env = warm.server_env(env)
+    log = open(d / "server.log", "w")
+    proc = subprocess.Popen([sys.executable, "-c", "from qrmuscle.io.warm import main; main()",
+                             sock, str(os.getpid())], env=env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    assert _wait_for(lambda: os.path.exists(sock), 60), (d / "server.log").read_text()
+    yield env, proc.pid, jobs
+    warm.stop_server(proc)
+    log.close()
+    assert not os.path.exists(sock)  # the server removes its socket when it stops
+
+
+def _job(tmp_path, env, what, **kw):
+    script = tmp_path / "job.py"
+    script.write_text(JOB)
+    out = tmp_path / "info.json"
+    r = subprocess.run([sys.executable, str(script), str(out), what], env=env, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=60, **kw)
+    info = json.loads(out.read_text()) if out.exists() else None
+    return r, info
+
+
+def test_a_handed_over_job_runs_in_a_fork_of_the_server_with_the_clients_io(server, tmp_path):
+    env, server_pid, _ = server
+    r, info = _job(tmp_path, env, "ok")
+    assert r.returncode == 0, r.stderr
+    assert info["ppid"] == server_pid and info["in_child"]  # the server's child ran it
+    assert info["pandas_loaded"]  # ... with the stack already imported
+    assert "hello from the job" in r.stdout and "and its stderr" in r.stderr
+    assert info["cwd"] == str(tmp_path) and info["argv"][1:] == [str(tmp_path / "info.json"),
+                                                                   "ok"]
+
+
+@pytest.mark.parametrize("what, code, text", [("exit3", 3, ""),
+                                              ("raise", 1, "the job failed on purpose")])
+def test_the_client_exits_with_the_childs_status(server, tmp_path, what, code, text):
+    env, server_pid, _ = server
+    r, info = _job(tmp_path, env, what)
+    assert info["ppid"] == server_pid
+    assert r.returncode == code
+    assert text in r.stderr
+    if what == "raise":
+        assert "Traceback" in r.stderr
+
+
+def test_a_job_in_another_environment_runs_cold_and_says_why(server, tmp_path):
+    env, server_pid, jobs = server
+    r, info = _job(tmp_path, {**env, "SOME_SETTING": "x"}, "ok")
+    assert r.returncode == 0
+    assert "environment differs from the server's in SOME_SETTING" in r.stderr
+    assert info["ppid"] == os.getpid() and not info["in_child"]  # the client ran it itself
+    cold = [row for row in warm.read_jobs(jobs) if row["kind"] == "cold"]
+    assert cold and cold[-1]["rule"] == "test_rule" and cold[-1]["wildcards"] == "muscle=m"
+
+
+def test_every_job_is_accounted_with_its_childs_cpu(server, tmp_path):
+    env, _, jobs = server
+    before = len(warm.read_jobs(jobs))
+    r, info = _job(tmp_path, env, "burn")
+    assert r.returncode == 0
+    rows = warm.read_jobs(jobs)[before:]
+    assert [row["kind"] for row in rows] == ["job"]
+    assert rows[0]["child_cpu_s"] >= 0.29  # the 0.3 s the job burnt, measured by wait4
+    assert rows[0]["run"] == "test-run" and rows[0]["wall_s"] >= rows[0]["child_cpu_s"] - 0.05
+
+
+def test_a_killed_client_has_its_child_killed(server, tmp_path):
+    env, server_pid, _ = server
+    script = tmp_path / "job.py"
+    script.write_text(JOB)
+    out = tmp_path / "info.json"
+    client = subprocess.Popen([sys.executable, str(script), str(out), "sleep"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert _wait_for(out.exists, 30)
+    time.sleep(0.05)
+    child = json.loads(out.read_text())["pid"]
+    assert _alive(child) and child != client.pid
+    client.send_signal(signal.SIGKILL)  # as a cancelled job, or a killed Snakemake
+    client.wait()
+    assert _wait_for(lambda: not _alive(child), 3.0)  # SIGTERM on the client's EOF
+    assert _alive(server_pid)  # the server goes on
+
+
+def test_the_server_stops_with_its_snakemake(tmp_path):
+    """A server whose parent died (a Snakemake killed with SIGKILL) kills its children,
+    removes its socket and exits."""
+    if warm.usable():
+        pytest.skip(warm.usable())
+    sock = str(Path(os.path.realpath("/tmp")) / f"qrmw-orphan-{os.getpid()}")
+    env = dict(os.environ)
+    env.pop(warm.DISABLE_VAR, None)
+    env.update({warm.SOCKET_VAR: sock})
+    env.pop(warm.JOBS_VAR, None)
+    env = warm.server_env(env)
+    parent = subprocess.Popen(
+        [sys.executable, "-c",
+         "import os, subprocess, sys, time\n"
+         "p = subprocess.Popen([sys.executable, '-c', "
+         "'from qrmuscle.io.warm import main; main()', sys.argv[1], str(os.getpid())],"
+         " start_new_session=True)\n"
+         "print(p.pid, flush=True)\n"
+         "time.sleep(120)\n", sock],
+        env=env, stdout=subprocess.PIPE, text=True)
+    server_pid = int(parent.stdout.readline())
+    assert _wait_for(lambda: os.path.exists(sock), 60)
+    script = tmp_path / "job.py"
+    script.write_text(JOB)
+    out = tmp_path / "info.json"
+    client = subprocess.Popen([sys.executable, str(script), str(out), "sleep"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert _wait_for(out.exists, 30)
+    time.sleep(0.05)
+    child = json.loads(out.read_text())["pid"]
+    parent.kill()
+    parent.wait()
+    assert _wait_for(lambda: not _alive(server_pid), 10)
+    assert not _alive(child) and not os.path.exists(sock)
+    client.kill()
+    client.wait()
+
+
+def test_refusal_names_another_python_or_library(tmp_path):
+    sig = warm.library_signature(warm.Path(warm.__file__).parents[1])
+    pkg = str(Path(warm.__file__).resolve().parents[1])
+    req = {"python": sys.executable, "package": pkg, "env": {"A": "1", "_": "/bin/x"}}
+    assert warm.refusal(req, {"A": "1", "SHLVL": "2"}, pkg, sig) is None  # shell bookkeeping
+    assert "its Python is /other/python" in warm.refusal({**req, "python": "/other/python"},
+                                                          {"A": "1"}, pkg, sig)
+    assert "its qrmuscle is /elsewhere" in warm.refusal({**req, "package": "/elsewhere"},
+                                                         {"A": "1"}, pkg, sig)
+    assert "differs from the server's in A, B" in warm.refusal(req, {"A": "2", "B": "3"}, pkg,
+                                                                 sig)
+
+
+def test_a_changed_library_file_is_named(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    sig = warm.library_signature(pkg)
+    assert warm.changed_sources(sig, pkg) == []
+    (pkg / "sub" / "b.py").write_text("y = 22\n")  # another size
+    assert warm.changed_sources(sig, pkg) == [str(pkg / "sub" / "b.py")]
+    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    os.utime(pkg / "sub" / "b.py", ns=(1, 1))  # same size, another time
+    (pkg / "c.py").write_text("")
+    assert warm.changed_sources(sig, pkg) == [str(pkg / "c.py"), str(pkg / "sub" / "b.py")]
+    req = {"python": sys.executable, "package": str(pkg), "env": {}}
+    assert "library source changed since the server started" in warm.refusal(req, {}, str(pkg),
+                                                                              sig)
+
+
+def test_a_jobs_cpu_is_found_by_its_run_window():
+    rows = [{"kind": "job", "rule": "r", "wildcards": "muscle=m", "end_unix_s": 100.0,
+             "cpu_s": 1.5},
+            {"kind": "cold", "rule": "r", "wildcards": "muscle=m", "end_unix_s": 200.0,
+             "cpu_s": 2.5},
+            {"kind": "server", "rule": "-", "wildcards": "-", "end_unix_s": 200.1,
+             "cpu_s": 9.0}]
+    m = {"muscle": "m"}
+    assert warm.job_cpu_s(rows, "r", m, 100.2, 3.0) == 1.5
+    assert warm.job_cpu_s(rows, "r", m, 200.3, 1.0) == 2.5
+    assert warm.job_cpu_s(rows, "r", m, 150.0, 5.0) is None  # a run without a server
+    assert warm.job_cpu_s(rows, "r", {"muscle": "mm"}, 100.2, 3.0) is None
+    assert warm.job_cpu_s(rows, "r", {"muscle": "m", "study": "s"}, 100.2, 3.0) is None
+    assert warm.job_cpu_s(rows, "q", m, 100.2, 3.0) is None
+
+
+def test_every_workflow_script_hands_over_first():
+    """hand_over(globals()) before any other import: what a script imports before it is paid
+    cold in every job."""
+    for script in sorted(SCRIPTS.glob("*.py")):
+        body = [n for n in ast.parse(script.read_text()).body
+                if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))
+                and not (isinstance(n, ast.ImportFrom) and n.module == "__future__")]
+        first, second = (ast.unparse(n) for n in body[:2])
+        assert first == "from qrmuscle.io.warm import hand_over", script.name
+        assert second == "hand_over(globals())", script.name

@@ -1,0 +1,548 @@
+"""Warm start of the workflow's script jobs (issue 23): one interpreter that has imported the
+stack once, forked afresh for every job of a local run.
+
+Why: a job of this workflow does 0.05-2 s of work, and importing NumPy, pandas, pyarrow,
+matplotlib, lmfit (scipy.stats) and numba before it cost it 0.3-1.1 s of CPU, 30 times per
+default run (docs/performance.md, "Warm start").  Here the Snakefile's ``onstart`` starts one
+server (``start_server``) for a local, non-dry run.  It imports the whole library and what it
+imports, then listens on a Unix socket in a private directory.  Each script's first statement,
+``hand_over(globals())``, connects and passes the job (its script file, working directory,
+environment, ``sys.argv``/``sys.path`` and its stdin/stdout/stderr descriptors).  The server
+forks a child per job, and the child runs the script, whole, as ``__main__``.  The client, the
+process Snakemake started, waits and exits with the child's exit status.
+
+What keeps an artefact the same bytes as a cold job's:
+
+- the child is forked from the server's state right after the imports, never from a process
+  that ran a job before, so no job sees another's state;
+- a job is refused (the client then runs it itself, cold, and says why on stderr) when its
+  environment differs from the server's in any variable but the shell's own bookkeeping
+  (``IGNORED_ENV``; the thread-count variables Snakemake sets for a ``threads: 2`` rule are
+  such a difference), when its Python or its ``qrmuscle`` package is another, or when a library
+  source file changed since the server imported it;
+- tests/test_trust.py compares a cold ``-j1`` run with the warm ``-j2`` run byte by byte, and
+  the SLURM check (no server on a cluster) compares every artefact with a warm local run.
+
+What it does not do: it never runs on a cluster executor, in a dry run, with ``--no-hooks``, off
+Linux, or with ``QRMUSCLE_NO_WARM=1``.  A killed client (Snakemake cancelling a job) gets its
+child killed (SIGTERM, SIGKILL after ``KILL_GRACE_S``); a server whose Snakemake died exits and
+kills its children.
+
+Accounting: Snakemake's ``benchmark:`` file measures the process it started, the client, so it
+does not see a warm job's work.  Every job of a warm run therefore appends one line to
+``jobs.tsv`` in the state directory (``.snakemake/qrmuscle/warm/``): the client's CPU and the
+forked child's (``os.wait4``), or, for a job run cold, its whole CPU at exit.  The server adds
+its own line when it stops.  ``tools/bench_commits.py`` sums these lines.
+
+Only the standard library is imported here: the client must stay light.
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import os
+import selectors
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SOCKET_VAR = "QRMUSCLE_WARM_SOCKET"  # the server's socket, set for the jobs by start_server
+JOBS_VAR = "QRMUSCLE_WARM_JOBS"  # the accounting file (jobs.tsv)
+STATE_DIR = ".snakemake/qrmuscle/warm"  # in the working directory: server.log, jobs.tsv
+DISABLE_VAR = "QRMUSCLE_NO_WARM"  # "1": no server, every job cold
+RUN_VAR = "QRMUSCLE_WARM_RUN"  # names the Snakemake call in jobs.tsv: "<its pid>-<its start>"
+# Variables a shell sets for itself: they differ between the client and the server and nothing
+# reads them.
+IGNORED_ENV = frozenset({"_", "SHLVL", "PWD", "OLDPWD"})
+# Snakemake sets these for every job to its rule's `threads:`.  The server is started with the
+# value of a one-thread rule, so BLAS and OpenMP start single-threaded as in such a job.
+THREAD_VARS = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+# ... and these to the job's tmpdir resource (by default the system's temporary directory).
+TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
+# What the scripts import, beyond the library (which is imported whole).
+PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "matplotlib", "matplotlib.pyplot",
+           "lmfit", "numba", "scipy.optimize", "scipy.stats", "snakemake.script",
+           "snakemake.logging", "snakemake.iocontainers", "yaml")
+JOBS_HEADER = "kind\trule\twildcards\tclient_cpu_s\tchild_cpu_s\twall_s\tend_unix_s\trun\n"
+KILL_GRACE_S = 5.0  # SIGTERM to SIGKILL, for a child whose client went away
+_HEADER = struct.Struct("!I")  # the request's length, sent with the client's descriptors
+
+_IN_CHILD = False  # True in a forked child: hand_over returns and the script goes on
+
+
+# --- the client: the process Snakemake started ---------------------------------------------------
+
+
+def hand_over(namespace: dict) -> None:
+    """A script's first statement.  In a job of a warm local run: have the server's fork run
+    this script and exit with its status (never returns).  Otherwise (no server, a refusal, the
+    forked child itself, a script run on its own for debugging): return, and the script runs
+    here.  ``namespace`` is the script's ``globals()``."""
+    if _IN_CHILD or "snakemake" not in namespace:
+        return
+    path = os.environ.get(SOCKET_VAR)
+    if not path:
+        return
+    smk = namespace["snakemake"]
+    rule, wildcards = str(smk.rule), ",".join(f"{k}={v}" for k, v in smk.wildcards.items())
+    t0 = time.monotonic()
+    try:
+        conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        conn.connect(path)
+    except OSError:  # not (yet) listening: the server is still importing, or has stopped
+        _account_cold(rule, wildcards, t0)
+        return
+    with conn:
+        reply = _request(conn, namespace)
+        if "refused" in reply:
+            print(f"qrmuscle warm start not used for rule {rule}: {reply['refused']}; "
+                  "running it in this process", file=sys.stderr)
+            _account_cold(rule, wildcards, t0)
+            return
+        try:
+            done = _read_message(conn)
+        except (OSError, ValueError) as e:
+            done = {"status": 1, "child_cpu_s": float("nan"), "error": str(e)}
+        if "error" in done:
+            print(f"qrmuscle warm start: lost the server running rule {rule}: {done['error']}",
+                  file=sys.stderr)
+    _append(JOBS_VAR, "job", rule, wildcards, _own_cpu_s(), done["child_cpu_s"],
+            time.monotonic() - t0)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(done["status"]))  # the script's own code ran in the child, never here
+
+
+def _request(conn: socket.socket, namespace: dict) -> dict:
+    import qrmuscle
+
+    req = {
+        "script": namespace.get("__real_file__", namespace.get("__file__")),
+        "cwd": os.getcwd(),
+        "env": dict(os.environ),
+        "argv": list(sys.argv),
+        "path": list(sys.path),
+        "python": sys.executable,
+        "package": str(Path(qrmuscle.__file__).resolve().parent),
+    }
+    data = json.dumps(req).encode()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    socket.send_fds(conn, [_HEADER.pack(len(data))], [0, 1, 2])
+    conn.sendall(data)
+    return _read_message(conn)
+
+
+def _read_message(conn: socket.socket) -> dict:
+    buf = b""
+    while not buf.endswith(b"\n"):
+        chunk = conn.recv(65536)
+        if not chunk:
+            raise ValueError("the server closed the connection")
+        buf += chunk
+    return json.loads(buf)
+
+
+def _own_cpu_s() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+def _account_cold(rule: str, wildcards: str, t0: float) -> None:
+    """A job run in its own process: its whole CPU, written when it exits."""
+    atexit.register(lambda: _append(JOBS_VAR, "cold", rule, wildcards, _own_cpu_s(), 0.0,
+                                    time.monotonic() - t0))
+
+
+def _append(var: str, kind: str, rule: str, wildcards: str, client_cpu_s: float,
+            child_cpu_s: float, wall_s: float) -> None:
+    target = os.environ.get(var)
+    if not target:
+        return
+    line = (f"{kind}\t{rule}\t{wildcards}\t{client_cpu_s:.4f}\t{child_cpu_s:.4f}\t{wall_s:.4f}"
+            f"\t{time.time():.3f}\t{os.environ.get(RUN_VAR, '-')}\n")
+    fd = os.open(target, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line.encode())  # one write of one short line: whole under O_APPEND
+    finally:
+        os.close(fd)
+
+
+def read_jobs(path) -> list[dict]:
+    """The lines of a ``jobs.tsv`` as dicts (CPU, wall and end time in seconds, as floats;
+    ``cpu_s``: the job's whole CPU, client and child).  No file: no lines."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    rows = []
+    lines = path.read_text().splitlines()
+    keys = lines[0].split("\t")
+    for line in lines[1:]:
+        row = dict(zip(keys, line.split("\t")))
+        for k in ("client_cpu_s", "child_cpu_s", "wall_s", "end_unix_s"):
+            row[k] = float(row[k])
+        row["cpu_s"] = row["client_cpu_s"] + row["child_cpu_s"]
+        rows.append(row)
+    return rows
+
+
+def job_cpu_s(rows: list[dict], rule: str, wildcards: dict, end_unix_s: float, wall_s: float,
+              slack_s: float = 1.0) -> float | None:
+    """The CPU of the run of the job of ``rule`` with ``wildcards`` that ended at ``end_unix_s``
+    after ``wall_s`` (its Snakemake benchmark file's time and ``s``), from the accounting
+    ``rows``; None when no line of that run is there (it ran without a server).  A line counts
+    when it was written within that run, ``slack_s`` either side; of several, the last."""
+    want = {f"{k}={v}" for k, v in wildcards.items()}
+    found = None
+    for r in rows:
+        if (r["kind"] in ("job", "cold") and r["rule"] == rule
+                and set(r["wildcards"].split(",")) == want
+                and end_unix_s - wall_s - slack_s <= r["end_unix_s"] <= end_unix_s + slack_s):
+            found = r["cpu_s"]
+    return found
+
+
+# --- starting and stopping, from the Snakefile --------------------------------------------------
+
+
+def usable() -> str | None:
+    """Why there can be no warm server here (None: there can)."""
+    if os.environ.get(DISABLE_VAR) == "1":
+        return f"{DISABLE_VAR}=1"
+    if not sys.platform.startswith("linux") or not hasattr(socket, "send_fds"):
+        return "not Linux"
+    return None
+
+
+def server_env(environ=None) -> dict:
+    """The environment of the server: that of a one-thread job of Snakemake's shell."""
+    env = dict(os.environ if environ is None else environ)
+    for k in THREAD_VARS:
+        env[k] = "1"
+    tmp = env.get("TMPDIR", tempfile.gettempdir())  # Snakemake's default tmpdir resource
+    for k in TMP_VARS:
+        env[k] = tmp
+    return env
+
+
+def start_server(state_dir) -> subprocess.Popen | None:
+    """Start the server for this Snakemake process; the jobs find it by ``SOCKET_VAR``.
+
+    ``state_dir`` receives ``server.log`` (started afresh) and ``jobs.tsv`` (appended).  Returns the
+    server's process (None when ``usable()`` says no).  Does not wait for it: jobs that start
+    before it listens run cold."""
+    if usable():
+        return None
+    state = Path(state_dir)
+    state.mkdir(parents=True, exist_ok=True)
+    jobs = state / "jobs.tsv"  # appended by every warm run in this working directory
+    if not jobs.is_file():
+        jobs.write_text(JOBS_HEADER)
+    os.environ[RUN_VAR] = f"{os.getpid()}-{time.time():.0f}"
+    sock_dir = tempfile.mkdtemp(prefix="qrmw-")  # mode 0700; short enough for a socket path
+    sock = os.path.join(sock_dir, "s")
+    os.environ[JOBS_VAR] = str(jobs.resolve())
+    os.environ[SOCKET_VAR] = sock  # before the server's environment is taken: both have it
+    env = server_env()
+    log = open(state / "server.log", "w")
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", "from qrmuscle.io.warm import main; main()", sock,
+             str(os.getpid())],
+            env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            start_new_session=True)  # a Ctrl-C reaches Snakemake, which stops it
+    except OSError:
+        os.environ.pop(SOCKET_VAR)
+        raise
+    finally:
+        log.close()
+    return proc
+
+
+def stop_server(proc: subprocess.Popen | None, timeout_s: float = 30.0) -> None:
+    """Stop the server (it kills any child still running) and wait for it, so that its CPU is
+    counted in Snakemake's own (RUSAGE_CHILDREN)."""
+    for var in (SOCKET_VAR, JOBS_VAR, RUN_VAR):
+        os.environ.pop(var, None)
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+# --- the server -------------------------------------------------------------------------------
+
+
+def library_signature(package_dir) -> dict:
+    """(mtime in ns, size) of every source file of the package: what the server imported."""
+    out = {}
+    for p in sorted(Path(package_dir).rglob("*.py")):
+        st = p.stat()
+        out[str(p)] = (st.st_mtime_ns, st.st_size)
+    return out
+
+
+def changed_sources(signature: dict, package_dir) -> list[str]:
+    """The library's source files that differ from ``signature`` (added, removed or edited)."""
+    now = library_signature(package_dir)
+    return sorted(k for k in set(now) | set(signature) if now.get(k) != signature.get(k))
+
+
+def refusal(req: dict, env: dict, package_dir: str, signature: dict) -> str | None:
+    """Why the server must not run this job (None: it may)."""
+    if req["python"] != sys.executable:
+        return f"its Python is {req['python']}, the server's {sys.executable}"
+    if req["package"] != package_dir:
+        return f"its qrmuscle is {req['package']}, the server's {package_dir}"
+    keys = sorted(k for k in (set(req["env"]) | set(env)) - IGNORED_ENV
+                  if req["env"].get(k) != env.get(k))
+    if keys:
+        return "its environment differs from the server's in " + ", ".join(keys)
+    changed = changed_sources(signature, package_dir)
+    if changed:
+        return f"library source changed since the server started: {changed[0]}"
+    return None
+
+
+def preload() -> None:
+    """Import what the jobs import: PRELOAD and every module of the library."""
+    import importlib
+
+    from .sources import all_modules
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    for name in all_modules():
+        importlib.import_module(name)
+    # numba's CPU target initialises itself on the first compilation or cache load of a process
+    # (about 0.5 s): once here, not in every job that runs a kernel
+    import numba
+
+    numba.njit(cache=False)(_plus_one)(1.0)
+
+
+def _plus_one(x):
+    return x + 1.0
+
+
+def serve(sock_path: str, parent_pid: int) -> None:
+    """Import, listen on ``sock_path``, fork a child per request until SIGTERM or until the
+    parent process (Snakemake) is gone."""
+    t0 = time.monotonic()
+    stopping = []
+    signal.signal(signal.SIGTERM, lambda *_: stopping.append(True))
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Snakemake stops the server, not a Ctrl-C
+    import qrmuscle
+
+    package_dir = str(Path(qrmuscle.__file__).resolve().parent)
+    signature = library_signature(package_dir)
+    preload()
+    env = dict(os.environ)
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    tmp = sock_path + ".tmp"
+    listener.bind(tmp)
+    listener.listen(64)
+    os.replace(tmp, sock_path)  # jobs connect only once everything is imported
+    print(f"server pid {os.getpid()} listening on {sock_path} after "
+          f"{time.monotonic() - t0:.2f} s ({_own_cpu_s():.2f} s CPU)", flush=True)
+    sel = selectors.DefaultSelector()
+    sel.register(listener, selectors.EVENT_READ)
+    children: dict[int, dict] = {}  # pid -> {"conn", "rule", "killed_at"}
+    try:
+        while not stopping and os.getppid() == parent_pid:
+            for key, _ in sel.select(timeout=0.05):
+                if key.fileobj is listener:
+                    _accept(listener, sel, children, env, package_dir, signature)
+                else:  # a client's end closed (killed by Snakemake): stop its child
+                    pid = key.data
+                    if pid in children and children[pid]["killed_at"] is None:
+                        _kill(pid, signal.SIGTERM)
+                        children[pid]["killed_at"] = time.monotonic()
+                    sel.unregister(key.fileobj)
+            _reap(children, sel)
+            for pid, c in children.items():
+                if c["killed_at"] is not None and time.monotonic() - c["killed_at"] > KILL_GRACE_S:
+                    _kill(pid, signal.SIGKILL)
+    finally:
+        for pid in children:
+            _kill(pid, signal.SIGTERM)
+        deadline = time.monotonic() + KILL_GRACE_S
+        while children and time.monotonic() < deadline:
+            _reap(children, sel)
+            time.sleep(0.02)
+        for pid in list(children):
+            _kill(pid, signal.SIGKILL)
+        while children:
+            _reap(children, sel)
+            time.sleep(0.02)
+        listener.close()
+        for p in (sock_path,):
+            try:
+                os.unlink(p)
+            except OSError:
+                pass
+        try:
+            os.rmdir(os.path.dirname(sock_path))
+        except OSError:
+            pass
+        _append(JOBS_VAR, "server", "-", "-", 0.0, _own_cpu_s(), time.monotonic() - t0)
+
+
+def _kill(pid: int, sig: int) -> None:
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _reap(children: dict, sel) -> None:
+    while children:
+        try:
+            pid, status, usage = os.wait4(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        c = children.pop(pid, None)
+        if c is None:
+            continue
+        code = os.waitstatus_to_exitcode(status)
+        if code < 0:  # killed by a signal, as a shell reports it
+            code = 128 - code
+        msg = {"status": code, "child_cpu_s": usage.ru_utime + usage.ru_stime}
+        try:
+            sel.unregister(c["conn"])
+        except (KeyError, ValueError):
+            pass
+        try:
+            c["conn"].sendall(json.dumps(msg).encode() + b"\n")
+        except OSError:
+            pass
+        c["conn"].close()
+
+
+def _accept(listener, sel, children, env, package_dir, signature) -> None:
+    conn, _ = listener.accept()
+    conn.settimeout(10.0)
+    fds = []
+    try:
+        creds = conn.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
+        _, uid, _ = struct.unpack("3i", creds)
+        if uid != os.getuid():
+            conn.close()
+            return
+        head, fds, _, _ = socket.recv_fds(conn, _HEADER.size, 3)
+        while len(head) < _HEADER.size:
+            more = conn.recv(_HEADER.size - len(head))
+            if not more:
+                raise ValueError("short request")
+            head += more
+        (n,) = _HEADER.unpack(head)
+        data = b""
+        while len(data) < n:
+            more = conn.recv(n - len(data))
+            if not more:
+                raise ValueError("short request")
+            data += more
+        req = json.loads(data)
+        if len(fds) != 3:
+            raise ValueError(f"{len(fds)} descriptors instead of 3")
+    except (OSError, ValueError) as e:
+        print(f"bad request: {e}", flush=True)
+        for fd in fds:
+            os.close(fd)
+        conn.close()
+        return
+    why = refusal(req, env, package_dir, signature)
+    if why:
+        for fd in fds:
+            os.close(fd)
+        conn.sendall(json.dumps({"refused": why}).encode() + b"\n")
+        conn.close()
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns
+        _run_child(req, fds, conn, listener, sel)
+    try:
+        os.setpgid(pid, pid)  # also done by the child; whichever runs first
+    except OSError:
+        pass
+    for fd in fds:
+        os.close(fd)
+    conn.settimeout(None)
+    conn.sendall(json.dumps({"accepted": pid}).encode() + b"\n")
+    children[pid] = {"conn": conn, "killed_at": None}
+    sel.register(conn, selectors.EVENT_READ, data=pid)
+
+
+def _run_child(req, fds, conn, listener, sel) -> None:
+    global _IN_CHILD
+    code = 1
+    try:
+        os.setpgid(0, 0)
+        for key in list(sel.get_map().values()):
+            key.fileobj.close()
+        sel.close()
+        listener.close()
+        conn.close()
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for target, fd in zip((0, 1, 2), fds):
+            os.dup2(fd, target)
+            os.close(fd)
+        os.chdir(req["cwd"])
+        os.environ.clear()
+        os.environ.update(req["env"])
+        sys.argv[:] = req["argv"]
+        sys.path[:] = req["path"]
+        tempfile.tempdir = None  # as a fresh process: from TMPDIR on first use
+        _IN_CHILD = True
+        import runpy
+
+        try:
+            runpy.run_path(req["script"], run_name="__main__")
+            code = 0
+        except SystemExit as e:
+            if e.code is None:
+                code = 0
+            elif isinstance(e.code, int):
+                code = e.code
+            else:
+                print(e.code, file=sys.stderr)
+                code = 1
+        except BaseException:
+            sys.excepthook(*sys.exc_info())
+            code = 1
+    finally:
+        try:
+            import logging
+
+            logging.shutdown()
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+
+
+def main(argv=None) -> None:
+    """``python -c "from qrmuscle.io.warm import main; main()" SOCKET PARENT_PID`` (as
+    start_server runs it; not ``-m``, which would make this module ``__main__`` and a second
+    copy of it the one the scripts import)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        raise SystemExit("usage: python -c 'from qrmuscle.io.warm import main; main()' "
+                         "SOCKET PARENT_PID")
+    serve(argv[0], int(argv[1]))
