@@ -260,3 +260,26 @@ def test_every_workflow_script_hands_over_first():
         first, second = (ast.unparse(n) for n in body[:2])
         assert first == "from qrmuscle.io.warm import hand_over", script.name
         assert second == "hand_over(globals())", script.name
+
+
+def test_a_job_started_before_the_server_listens_waits_for_it(tmp_path, monkeypatch):
+    """start_server as the Snakefile's onstart calls it; a job started at once (the server
+    still importing) waits for it and runs warm; stop_server leaves nothing behind."""
+    if warm.usable():
+        pytest.skip(warm.usable())
+    for var in (warm.SOCKET_VAR, warm.JOBS_VAR, warm.RUN_VAR, warm.DISABLE_VAR):
+        monkeypatch.delenv(var, raising=False)  # restored after the test
+    proc = warm.start_server(tmp_path / "state")
+    sock = os.environ[warm.SOCKET_VAR]
+    try:
+        env = warm.server_env()  # a one-thread job's environment, as Snakemake's shell makes it
+        assert not os.path.exists(sock)  # not listening yet
+        r, info = _job(tmp_path, env, "ok")
+        assert r.returncode == 0, r.stderr
+        assert info["ppid"] == proc.pid
+        rows = warm.read_jobs(tmp_path / "state" / "jobs.tsv")
+        assert [row["kind"] for row in rows] == ["job"]
+    finally:
+        warm.stop_server(proc)
+    assert not os.path.exists(os.path.dirname(sock))  # socket, pid file and folder removed
+    assert warm.read_jobs(tmp_path / "state" / "jobs.tsv")[-1]["kind"] == "server"

@@ -4,8 +4,10 @@ stack once, forked afresh for every job of a local run.
 Why: a job of this workflow does 0.05-2 s of work, and importing NumPy, pandas, pyarrow,
 matplotlib, lmfit (scipy.stats) and numba before it cost it 0.3-1.1 s of CPU, 30 times per
 default run (docs/performance.md, "Warm start").  Here the Snakefile's ``onstart`` starts one
-server (``start_server``) for a local, non-dry run.  It imports the whole library and what it
-imports, then listens on a Unix socket in a private directory.  Each script's first statement,
+server (``start_server``) for a local, non-dry run.  It imports what every job imports
+(``PRELOAD``: NumPy, pandas, pyarrow), listens on a Unix socket in a private directory, and
+imports the rest (``PRELOAD_LATER``: numba, the library, matplotlib, lmfit) one module at a time
+whenever no request is waiting.  Each script's first statement,
 ``hand_over(globals())``, connects and passes the job (its script file, working directory,
 environment, ``sys.argv``/``sys.path`` and its stdin/stdout/stderr descriptors).  The server
 forks a child per job, and the child runs the script, whole, as ``__main__``.  The client, the
@@ -66,12 +68,20 @@ THREAD_VARS = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "M
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 # ... and these to the job's tmpdir resource (by default the system's temporary directory).
 TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
-# What the scripts import, beyond the library (which is imported whole).
-PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "matplotlib", "matplotlib.pyplot",
-           "lmfit", "numba", "scipy.optimize", "scipy.stats", "snakemake.script",
-           "snakemake.logging", "snakemake.iocontainers", "yaml")
+# What the jobs import.  First what every job needs (before the server listens), then, one import
+# at a time whenever no request waits, the rest in the order a run's jobs need it: numba (the
+# rig's kernel), the library's modules floor by floor (the figure modules import matplotlib),
+# the fits' libraries.  A job forked before one of them is loaded imports it itself, as a cold
+# job would.
+PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
+           "snakemake.logging", "snakemake.iocontainers")
+PRELOAD_LATER = ("numba", "<numba target>", "<library>", "matplotlib", "matplotlib.pyplot",
+                 "scipy.optimize", "scipy.stats", "lmfit")
 JOBS_HEADER = "kind\trule\twildcards\tclient_cpu_s\tchild_cpu_s\twall_s\tend_unix_s\trun\n"
 KILL_GRACE_S = 5.0  # SIGTERM to SIGKILL, for a child whose client went away
+# A job that starts while the server imports waits for it this long at most (its first stage
+# takes about 1 s): the imports it would pay cold cost more than the wait.
+START_WAIT_S = 10.0
 _HEADER = struct.Struct("!I")  # the request's length, sent with the client's descriptors
 
 _IN_CHILD = False  # True in a forked child: hand_over returns and the script goes on
@@ -94,9 +104,11 @@ def hand_over(namespace: dict) -> None:
     rule, wildcards = str(smk.rule), ",".join(f"{k}={v}" for k, v in smk.wildcards.items())
     t0 = time.monotonic()
     try:
+        if not _wait_for_socket(path, START_WAIT_S):
+            raise FileNotFoundError(path)
         conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         conn.connect(path)
-    except OSError:  # not (yet) listening: the server is still importing, or has stopped
+    except OSError:  # not listening: the server took too long to start, died or has stopped
         _account_cold(rule, wildcards, t0)
         return
     with conn:
@@ -118,6 +130,23 @@ def hand_over(namespace: dict) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(int(done["status"]))  # the script's own code ran in the child, never here
+
+
+def _wait_for_socket(path: str, timeout_s: float) -> bool:
+    """Wait while the server is alive and not yet listening (its first imports, about 1 s
+    at the start of a run); True once it listens."""
+    pidfile = os.path.join(os.path.dirname(path), "pid")
+    t0 = time.monotonic()
+    while not os.path.exists(path):
+        try:
+            with open(pidfile) as f:
+                os.kill(int(f.read()), 0)
+        except (OSError, ValueError):  # no server (it removes its pid file when it stops)
+            return False
+        if time.monotonic() - t0 > timeout_s:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def _request(conn: socket.socket, namespace: dict) -> dict:
@@ -236,8 +265,8 @@ def start_server(state_dir) -> subprocess.Popen | None:
     """Start the server for this Snakemake process; the jobs find it by ``SOCKET_VAR``.
 
     ``state_dir`` receives ``server.log`` (started afresh) and ``jobs.tsv`` (appended).  Returns the
-    server's process (None when ``usable()`` says no).  Does not wait for it: jobs that start
-    before it listens run cold."""
+    server's process (None when ``usable()`` says no).  Does not wait for it: a job that starts
+    before it listens waits for it (``START_WAIT_S`` at most, and only while it lives)."""
     if usable():
         return None
     state = Path(state_dir)
@@ -263,6 +292,8 @@ def start_server(state_dir) -> subprocess.Popen | None:
         raise
     finally:
         log.close()
+    with open(os.path.join(sock_dir, "pid"), "w") as f:  # jobs wait while this pid imports
+        f.write(str(proc.pid))
     return proc
 
 
@@ -316,17 +347,38 @@ def refusal(req: dict, env: dict, package_dir: str, signature: dict) -> str | No
 
 
 def preload() -> None:
-    """Import what the jobs import: PRELOAD and every module of the library."""
+    """The first stage: PRELOAD."""
     import importlib
-
-    from .sources import all_modules
 
     for name in PRELOAD:
         importlib.import_module(name)
-    for name in all_modules():
-        importlib.import_module(name)
-    # numba's CPU target initialises itself on the first compilation or cache load of a process
-    # (about 0.5 s): once here, not in every job that runs a kernel
+
+
+def preload_later():
+    """The steps of the second stage (PRELOAD_LATER), one import each: ``<numba target>``
+    initialises numba, ``<library>`` is every library module, bottom floor first."""
+    import importlib
+
+    import qrmuscle
+
+    from .sources import all_modules
+
+    for name in PRELOAD_LATER:
+        if name == "<numba target>":
+            yield _init_numba
+        elif name == "<library>":
+            floor = {f: i for i, f in enumerate(qrmuscle.FLOORS)}
+            mods = sorted(all_modules(), key=lambda m: (floor.get(m.split(".")[1], -1)
+                                                        if "." in m else -1, m))
+            for mod in mods:
+                yield lambda mod=mod: importlib.import_module(mod)
+        else:
+            yield lambda name=name: importlib.import_module(name)
+
+
+def _init_numba() -> None:
+    """numba's CPU target initialises itself on the first compilation or cache load of a
+    process (about 0.3 s): once here, not in every job that runs a kernel."""
     import numba
 
     numba.njit(cache=False)(_plus_one)(1.0)
@@ -358,10 +410,18 @@ def serve(sock_path: str, parent_pid: int) -> None:
           f"{time.monotonic() - t0:.2f} s ({_own_cpu_s():.2f} s CPU)", flush=True)
     sel = selectors.DefaultSelector()
     sel.register(listener, selectors.EVENT_READ)
-    children: dict[int, dict] = {}  # pid -> {"conn", "rule", "killed_at"}
+    children: dict[int, dict] = {}  # pid -> {"conn", "killed_at"}
+    later = list(preload_later())
     try:
         while not stopping and os.getppid() == parent_pid:
-            for key, _ in sel.select(timeout=0.05):
+            events = sel.select(timeout=0 if later else 0.05)
+            if not events and later:  # nothing to serve: the next heavy import
+                later.pop(0)()
+                if not later:
+                    print(f"everything imported after {time.monotonic() - t0:.2f} s "
+                          f"({_own_cpu_s():.2f} s CPU)", flush=True)
+                continue
+            for key, _ in events:
                 if key.fileobj is listener:
                     _accept(listener, sel, children, env, package_dir, signature)
                 else:  # a client's end closed (killed by Snakemake): stop its child
@@ -387,7 +447,7 @@ def serve(sock_path: str, parent_pid: int) -> None:
             _reap(children, sel)
             time.sleep(0.02)
         listener.close()
-        for p in (sock_path,):
+        for p in (sock_path, os.path.join(os.path.dirname(sock_path), "pid")):
             try:
                 os.unlink(p)
             except OSError:
