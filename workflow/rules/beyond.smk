@@ -31,6 +31,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_manifold.log",
         benchmark:
             "results/benchmarks/rules/beyond_manifold/{muscle}.tsv"
+        priority: 1  # an input of beyond_figures: ready before it, so it is no 3 s tail
         conda:
             ENV
         params:
@@ -75,6 +76,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_{study}.log",
         benchmark:
             "results/benchmarks/rules/beyond_design/{muscle}_{study}.tsv"
+        priority: 1  # an input of beyond_figures: ready before it, so it is no 3 s tail
         conda:
             ENV
         params:
