@@ -31,7 +31,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_manifold.log",
         benchmark:
             "results/benchmarks/rules/beyond_manifold/{muscle}.tsv"
-        priority: 1  # an input of beyond_figures: ready before it, so it is no 3 s tail
+        priority: 2  # an input of beyond_figures: ready before it, so it is no 3 s tail
         conda:
             ENV
         params:
@@ -53,7 +53,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_identifiability.log",
         benchmark:
             "results/benchmarks/rules/beyond_identifiability/{muscle}.tsv"
-        priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+        priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
         conda:
             ENV
         params:
@@ -76,7 +76,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_{study}.log",
         benchmark:
             "results/benchmarks/rules/beyond_design/{muscle}_{study}.tsv"
-        priority: 1  # an input of beyond_figures: ready before it, so it is no 3 s tail
+        priority: 2  # an input of beyond_figures: ready before it, so it is no 3 s tail
         conda:
             ENV
         params:
@@ -125,7 +125,7 @@ if "beyond" in config:
             "results/logs/{muscle}/beyond_figures.log",
         benchmark:
             "results/benchmarks/rules/beyond_figures/{muscle}.tsv"
-        priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+        priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
         conda:
             ENV
         params:

@@ -48,7 +48,7 @@ rule external_analysis:
         "results/benchmarks/rules/external_analysis/{dataset}.tsv"
     wildcard_constraints:
         dataset=_external.wildcard_pattern(EXTERNAL_PLAIN),
-    priority: 1  # its structure fit follows (2-4 s): both early, so neither is a lone tail
+    priority: 1  # after the paper's chain (2), before the rest (0): its 2-4 s structure fit follows
     conda:
         ENV
     params:
@@ -104,7 +104,7 @@ rule external_structure:
         "results/benchmarks/rules/external_structure/{dataset}.tsv"
     wildcard_constraints:
         dataset=_external.wildcard_pattern(EXTERNAL_STRUCTURE),
-    priority: 1  # 2-4 s each: started as soon as its dataset's fits exist, never a lone tail
+    priority: 1  # 2-4 s each: started once its dataset's fits exist, never a lone tail
     conda:
         ENV
     params:

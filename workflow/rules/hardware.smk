@@ -10,7 +10,7 @@ rule emulate_qrf:
         "results/logs/{muscle}/emulate_qrf.log",
     benchmark:
         "results/benchmarks/rules/emulate_qrf/{muscle}.tsv"
-    priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+    priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
     conda:
         ENV
     params:
@@ -36,7 +36,7 @@ rule emulate_qrm:
         "results/logs/{muscle}/emulate_qrm.log",
     benchmark:
         "results/benchmarks/rules/emulate_qrm/{muscle}.tsv"
-    priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+    priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
     conda:
         ENV
     params:
@@ -62,7 +62,7 @@ rule extract_hw_qrf:
         "results/logs/{muscle}/extract_hw_qrf.log",
     benchmark:
         "results/benchmarks/rules/extract_hw_qrf/{muscle}.tsv"
-    priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+    priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
     conda:
         ENV
     params:
@@ -84,7 +84,7 @@ rule extract_hw_qrm:
         "results/logs/{muscle}/extract_hw_qrm.log",
     benchmark:
         "results/benchmarks/rules/extract_hw_qrm/{muscle}.tsv"
-    priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+    priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
     conda:
         ENV
     params:

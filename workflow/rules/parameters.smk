@@ -5,7 +5,7 @@ rule derive_parameters:
         "results/logs/{muscle}/derive_parameters.log",
     benchmark:
         "results/benchmarks/rules/derive_parameters/{muscle}.tsv"
-    priority: 1  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
+    priority: 2  # the critical path (derive -> emulate -> extract -> beyond -> manifest)
     conda:
         ENV
     params:

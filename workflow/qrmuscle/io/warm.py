@@ -44,6 +44,7 @@ from __future__ import annotations
 import atexit
 import json
 import os
+import resource
 import selectors
 import signal
 import socket
@@ -69,14 +70,15 @@ THREAD_VARS = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "M
 # ... and these to the job's tmpdir resource (by default the system's temporary directory).
 TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 # What the jobs import.  First what every job needs (before the server listens), then, one import
-# at a time whenever no request waits, the rest in the order a run's jobs need it: numba (the
-# rig's kernel), the library's modules floor by floor (the figure modules import matplotlib),
-# the fits' libraries.  A job forked before one of them is loaded imports it itself, as a cold
+# at a time whenever no request waits, the rest in the order a run's jobs need it: numba and the
+# rig's compiled kernel (the emulations follow the first job; a job forked before the kernel is
+# ready compiles it itself), the library's modules floor by floor (the figure modules import
+# matplotlib), the fits' libraries.  A job forked before one of them is loaded imports it itself, as a cold
 # job would.
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
-PRELOAD_LATER = ("numba", "<numba target>", "<library>", "matplotlib", "matplotlib.pyplot",
-                 "scipy.optimize", "scipy.stats", "lmfit")
+PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
+                 "matplotlib.pyplot", "scipy.optimize", "scipy.stats", "lmfit")
 JOBS_HEADER = "kind\trule\twildcards\tclient_cpu_s\tchild_cpu_s\twall_s\tend_unix_s\trun\n"
 KILL_GRACE_S = 5.0  # SIGTERM to SIGKILL, for a child whose client went away
 # A job that starts while the server imports waits for it this long at most (its first stage
@@ -111,15 +113,17 @@ def hand_over(namespace: dict) -> None:
     except OSError:  # not listening: the server took too long to start, died or has stopped
         _account_cold(rule, wildcards, t0)
         return
-    with conn:
-        reply = _request(conn, namespace)
+    with conn, conn.makefile("rb") as replies:
+        reply = _request(conn, replies, namespace)
         if "refused" in reply:
             print(f"qrmuscle warm start not used for rule {rule}: {reply['refused']}; "
                   "running it in this process", file=sys.stderr)
             _account_cold(rule, wildcards, t0)
             return
-        try:
-            done = _read_message(conn)
+        done = reply
+        try:  # the child's own last word, or the server's (it reaps a child that crashed)
+            while "status" not in done:
+                done = _read_message(replies)
         except (OSError, ValueError) as e:
             done = {"status": 1, "child_cpu_s": float("nan"), "error": str(e)}
         if "error" in done:
@@ -149,7 +153,7 @@ def _wait_for_socket(path: str, timeout_s: float) -> bool:
     return True
 
 
-def _request(conn: socket.socket, namespace: dict) -> dict:
+def _request(conn: socket.socket, replies, namespace: dict) -> dict:
     import qrmuscle
 
     req = {
@@ -166,17 +170,16 @@ def _request(conn: socket.socket, namespace: dict) -> dict:
     sys.stderr.flush()
     socket.send_fds(conn, [_HEADER.pack(len(data))], [0, 1, 2])
     conn.sendall(data)
-    return _read_message(conn)
+    return _read_message(replies)
 
 
-def _read_message(conn: socket.socket) -> dict:
-    buf = b""
-    while not buf.endswith(b"\n"):
-        chunk = conn.recv(65536)
-        if not chunk:
-            raise ValueError("the server closed the connection")
-        buf += chunk
-    return json.loads(buf)
+def _read_message(replies) -> dict:
+    """The next message: one line of JSON (the server's and the child's lines never share a
+    write, so they never interleave)."""
+    line = replies.readline()
+    if not line.endswith(b"\n"):
+        raise ValueError("the server closed the connection")
+    return json.loads(line)
 
 
 def _own_cpu_s() -> float:
@@ -355,8 +358,10 @@ def preload() -> None:
 
 
 def preload_later():
-    """The steps of the second stage (PRELOAD_LATER), one import each: ``<numba target>``
-    initialises numba, ``<library>`` is every library module, bottom floor first."""
+    """The steps of the second stage (PRELOAD_LATER), one import each: ``<library>`` is every
+    library module, bottom floor first; ``module:function`` calls the function (the rig kernel
+    compiled, or loaded from numba's cache, once: about 1.4 s in a fresh clone, where every
+    emulating job would otherwise compile it)."""
     import importlib
 
     import qrmuscle
@@ -364,8 +369,9 @@ def preload_later():
     from .sources import all_modules
 
     for name in PRELOAD_LATER:
-        if name == "<numba target>":
-            yield _init_numba
+        if ":" in name:  # module:function, called
+            mod, func = name.split(":")
+            yield lambda mod=mod, func=func: getattr(importlib.import_module(mod), func)()
         elif name == "<library>":
             floor = {f: i for i, f in enumerate(qrmuscle.FLOORS)}
             mods = sorted(all_modules(), key=lambda m: (floor.get(m.split(".")[1], -1)
@@ -374,18 +380,6 @@ def preload_later():
                 yield lambda mod=mod: importlib.import_module(mod)
         else:
             yield lambda name=name: importlib.import_module(name)
-
-
-def _init_numba() -> None:
-    """numba's CPU target initialises itself on the first compilation or cache load of a
-    process (about 0.3 s): once here, not in every job that runs a kernel."""
-    import numba
-
-    numba.njit(cache=False)(_plus_one)(1.0)
-
-
-def _plus_one(x):
-    return x + 1.0
 
 
 def serve(sock_path: str, parent_pid: int) -> None:
@@ -557,7 +551,7 @@ def _run_child(req, fds, conn, listener, sel) -> None:
             key.fileobj.close()
         sel.close()
         listener.close()
-        conn.close()
+        conn.settimeout(None)  # kept: the child tells its client its status itself, at once
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         for target, fd in zip((0, 1, 2), fds):
@@ -593,6 +587,11 @@ def _run_child(req, fds, conn, listener, sel) -> None:
             logging.shutdown()
             sys.stdout.flush()
             sys.stderr.flush()
+            # told here, not when the server reaps this child: the server may be busy with one
+            # of its imports for a second
+            ru = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+            msg = {"status": code, "child_cpu_s": sum(r.ru_utime + r.ru_stime for r in ru)}
+            conn.sendall(json.dumps(msg).encode() + b"\n")
         finally:
             os._exit(code)
 
