@@ -9,6 +9,7 @@ from __future__ import annotations
 import ast
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -94,12 +95,16 @@ def server(tmp_path_factory):
     assert not os.path.exists(sock)  # the server removes its socket when it stops
 
 
-def _job(tmp_path, env, what, **kw):
+def _job(tmp_path, env, what, shell_exe=None, **kw):
+    """Run JOB as a client; with ``shell_exe`` through that shell, as Snakemake runs a job."""
     script = tmp_path / "job.py"
     script.write_text(JOB)
     out = tmp_path / "info.json"
-    r = subprocess.run([sys.executable, str(script), str(out), what], env=env, cwd=tmp_path,
-                       capture_output=True, text=True, timeout=60, **kw)
+    cmd = [sys.executable, str(script), str(out), what]
+    if shell_exe:
+        cmd = [shell_exe, "-c", " ".join(cmd)]
+    r = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60,
+                       **kw)
     info = json.loads(out.read_text()) if out.exists() else None
     return r, info
 
@@ -272,14 +277,38 @@ def test_a_job_started_before_the_server_listens_waits_for_it(tmp_path, monkeypa
     proc = warm.start_server(tmp_path / "state")
     sock = os.environ[warm.SOCKET_VAR]
     try:
-        env = warm.server_env()  # a one-thread job's environment, as Snakemake's shell makes it
+        env = warm.server_env()  # a one-thread job's environment, as Snakemake sets it ...
         assert not os.path.exists(sock)  # not listening yet
-        r, info = _job(tmp_path, env, "ok")
+        r, info = _job(tmp_path, env, "ok", shell_exe=warm.job_shell())  # ... in its shell
         assert r.returncode == 0, r.stderr
-        assert info["ppid"] == proc.pid
+        assert info["ppid"] == proc.pid, r.stderr
         rows = warm.read_jobs(tmp_path / "state" / "jobs.tsv")
         assert [row["kind"] for row in rows] == ["job"]
     finally:
         warm.stop_server(proc)
     assert not os.path.exists(os.path.dirname(sock))  # socket, pid file and folder removed
     assert warm.read_jobs(tmp_path / "state" / "jobs.tsv")[-1]["kind"] == "server"
+
+
+@pytest.mark.skipif(shutil.which("bash") is None, reason="no bash")
+def test_a_job_of_an_activated_venv_runs_warm(tmp_path, monkeypatch):
+    """An activated venv exports PS1 (and bash's prompt PS2, PS4 and IFS may be set); bash drops
+    or resets them in the environment of a job's Python.  The server is started through the
+    same shell, so such a job is not refused (it was: every job of a run from a venv shell ran
+    cold, "its environment differs from the server's in PS1")."""
+    if warm.usable():
+        pytest.skip(warm.usable())
+    for var in (warm.SOCKET_VAR, warm.JOBS_VAR, warm.RUN_VAR, warm.DISABLE_VAR):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("PS1", "(.venv) $ ")
+    monkeypatch.setenv("PS2", "> ")
+    monkeypatch.setenv("PS4", "++ ")
+    bash = shutil.which("bash")
+    proc = warm.start_server(tmp_path / "state", shell_exe=bash)
+    try:
+        r, info = _job(tmp_path, warm.server_env(), "ok", shell_exe=bash)
+        assert r.returncode == 0, r.stderr
+        assert "not used" not in r.stderr
+        assert info["ppid"] == proc.pid and info["in_child"]
+    finally:
+        warm.stop_server(proc)

@@ -20,7 +20,8 @@ What keeps an artefact the same bytes as a cold job's:
 - a job is refused (the client then runs it itself, cold, and says why on stderr) when its
   environment differs from the server's in any variable but the shell's own bookkeeping
   (``IGNORED_ENV``; the thread-count variables Snakemake sets for a ``threads: 2`` rule are
-  such a difference), when its Python or its ``qrmuscle`` package is another, or when a library
+  such a difference; the server is started through the shell Snakemake runs jobs in, so what
+  that shell drops or resets, bash's ``PS1`` of an activated venv, is the same), when its Python or its ``qrmuscle`` package is another, or when a library
   source file changed since the server imported it;
 - tests/test_trust.py compares a cold ``-j1`` run with the warm ``-j2`` run byte by byte, and
   the SLURM check (no server on a cluster) compares every artefact with a warm local run.
@@ -264,10 +265,23 @@ def server_env(environ=None) -> dict:
     return env
 
 
-def start_server(state_dir) -> subprocess.Popen | None:
+def job_shell() -> str:
+    """The shell Snakemake runs a job's command in: its ``shell.executable`` (bash where there
+    is one), else ``/bin/sh`` (``subprocess``'s ``shell=True``)."""
+    try:
+        from snakemake.shell import shell
+    except ImportError:
+        return "/bin/sh"
+    return shell.get_executable() or "/bin/sh"
+
+
+def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | None:
     """Start the server for this Snakemake process; the jobs find it by ``SOCKET_VAR``.
 
-    ``state_dir`` receives ``server.log`` (started afresh) and ``jobs.tsv`` (appended).  Returns the
+    ``state_dir`` receives ``server.log`` (started afresh) and ``jobs.tsv`` (appended).  The
+    server is started through ``shell_exe`` (default ``job_shell()``), which then execs Python,
+    so that its environment is what that shell hands a job's Python: bash drops ``PS1`` and
+    ``PS2`` (an activated venv exports ``PS1``) and resets ``PS4`` and ``IFS``.  Returns the
     server's process (None when ``usable()`` says no).  Does not wait for it: a job that starts
     before it listens waits for it (``START_WAIT_S`` at most, and only while it lives)."""
     if usable():
@@ -285,9 +299,9 @@ def start_server(state_dir) -> subprocess.Popen | None:
     env = server_env()
     log = open(state / "server.log", "w")
     try:
-        proc = subprocess.Popen(
-            [sys.executable, "-c", "from qrmuscle.io.warm import main; main()", sock,
-             str(os.getpid())],
+        proc = subprocess.Popen(  # the shell execs Python: proc.pid is the server's pid
+            [shell_exe or job_shell(), "-c", 'exec "$@"', "qrmuscle-warm", sys.executable,
+             "-c", "from qrmuscle.io.warm import main; main()", sock, str(os.getpid())],
             env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
             start_new_session=True)  # a Ctrl-C reaches Snakemake, which stops it
     except OSError:
