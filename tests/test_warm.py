@@ -312,3 +312,55 @@ def test_a_job_of_an_activated_venv_runs_warm(tmp_path, monkeypatch):
         assert info["ppid"] == proc.pid and info["in_child"]
     finally:
         warm.stop_server(proc)
+
+
+# What a job inherits from the process it runs in, beyond its imports: matplotlib's rcParams
+# (backend included), NumPy's print options and floating-point error handling, pandas'
+# options, the warnings filters, logging's root logger, the recursion limit.
+STATE = '''
+import json, logging, sys, warnings
+{imports}
+import matplotlib, numpy as np, pandas as pd
+print(json.dumps({{
+    "rcParams": {{k: "<unresolved>" if type(v) is object else repr(v)  # backend sentinel
+                 for k, v in sorted(dict.items(matplotlib.rcParams))}},
+    "printoptions": repr(np.get_printoptions()), "seterr": repr(np.geterr()),
+    "pandas": {{k: repr(pd.get_option(k)) for k in pd._config.config._registered_options}},
+    "warnings": sorted(map(repr, warnings.filters)),  # their order follows the imports'
+    "logging": [logging.root.level,
+                                                   repr(logging.root.handlers)],
+    "recursionlimit": sys.getrecursionlimit(), "modules": sorted(sys.modules),
+}}))
+'''
+
+
+def test_the_servers_preload_leaves_a_fresh_interpreters_state():
+    """A forked child inherits the server's process-wide state.  After every preload step it
+    must be that of a fresh interpreter that imported the same third-party libraries (what a
+    cold job that does not import report.figures sees).  report.figures set font.size 9 and
+    the Agg backend at import: preloaded, it changed the lever figures' bytes (NOT_PRELOADED)."""
+    third_party = [m for m in warm.PRELOAD + warm.PRELOAD_LATER
+                   if not m.startswith(("<", "qrmuscle"))]
+    served = ("import qrmuscle.io.warm as w\nw.preload()\n"
+              "for step in w.preload_later():\n    step()")
+    fresh = "\n".join(f"import {m}" for m in third_party)
+
+    def state(imports):
+        r = subprocess.run([sys.executable, "-c", STATE.format(imports=imports)],
+                           capture_output=True, text=True, timeout=300, cwd=REPO,
+                           env={**os.environ, "MPLBACKEND": ""})
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout.splitlines()[-1])
+
+    a, b = state(served), state(fresh)
+    assert set(b["modules"]) - set(a["modules"]) == set()  # the server imported them all
+    assert "qrmuscle.physics.model" in a["modules"]  # ... and the library
+    for key in ("rcParams", "printoptions", "seterr", "pandas", "warnings", "logging",
+                "recursionlimit"):
+        if isinstance(a[key], dict):
+            diff = {k: (a[key].get(k), b[key].get(k)) for k in set(a[key]) | set(b[key])
+                    if a[key].get(k) != b[key].get(k)}
+            assert not diff, f"{key} after the server's preload differs: {diff}"
+        else:
+            assert a[key] == b[key], key
+    assert not warm.NOT_PRELOADED & set(a["modules"])

@@ -80,6 +80,15 @@ PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.s
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
                  "matplotlib.pyplot", "scipy.optimize", "scipy.stats", "lmfit")
+# Library modules the server never imports: importing them changes process-wide state that a
+# job inherits (report.figures selects the Agg backend and sets matplotlib's rcParams, font.size
+# 9; the other two import it).  A job that needs them imports them in its child, as a cold job
+# does; one that does not (lever_analysis's figures, drawn at matplotlib's defaults) sees the
+# defaults, as cold.  Preloaded, they made the lever figures' bytes differ between a warm run
+# and a cold one (the SLURM check, 2026-12-23).  tests/test_warm.py checks that the server's
+# state after every preload step is a fresh interpreter's.
+NOT_PRELOADED = frozenset({"qrmuscle.report.figures", "qrmuscle.report.figures_beyond",
+                           "qrmuscle.report.figures_structure"})
 JOBS_HEADER = "kind\trule\twildcards\tclient_cpu_s\tchild_cpu_s\twall_s\tend_unix_s\trun\n"
 KILL_GRACE_S = 5.0  # SIGTERM to SIGKILL, for a child whose client went away
 # A job that starts while the server imports waits for it this long at most (its first stage
@@ -373,9 +382,9 @@ def preload() -> None:
 
 def preload_later():
     """The steps of the second stage (PRELOAD_LATER), one import each: ``<library>`` is every
-    library module, bottom floor first; ``module:function`` calls the function (the rig kernel
-    compiled, or loaded from numba's cache, once: about 1.4 s in a fresh clone, where every
-    emulating job would otherwise compile it)."""
+    library module but ``NOT_PRELOADED``, bottom floor first; ``module:function`` calls the
+    function (the rig kernel compiled, or loaded from numba's cache, once: about 1.4 s in a
+    fresh clone, where every emulating job would otherwise compile it)."""
     import importlib
 
     import qrmuscle
@@ -388,8 +397,9 @@ def preload_later():
             yield lambda mod=mod, func=func: getattr(importlib.import_module(mod), func)()
         elif name == "<library>":
             floor = {f: i for i, f in enumerate(qrmuscle.FLOORS)}
-            mods = sorted(all_modules(), key=lambda m: (floor.get(m.split(".")[1], -1)
-                                                        if "." in m else -1, m))
+            mods = sorted(set(all_modules()) - NOT_PRELOADED,
+                          key=lambda m: (floor.get(m.split(".")[1], -1) if "." in m else -1,
+                                         m))
             for mod in mods:
                 yield lambda mod=mod: importlib.import_module(mod)
         else:
