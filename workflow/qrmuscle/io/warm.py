@@ -17,12 +17,15 @@ What keeps an artefact the same bytes as a cold job's:
 
 - the child is forked from the server's state right after the imports, never from a process
   that ran a job before, so no job sees another's state;
+- the imports change no process-wide state a job would inherit: modules that do at import
+  (``report.figures`` sets matplotlib's rcParams) are ``NOT_PRELOADED``;
 - a job is refused (the client then runs it itself, cold, and says why on stderr) when its
   environment differs from the server's in any variable but the shell's own bookkeeping
   (``IGNORED_ENV``; the thread-count variables Snakemake sets for a ``threads: 2`` rule are
   such a difference; the server is started through the shell Snakemake runs jobs in, so what
-  that shell drops or resets, bash's ``PS1`` of an activated venv, is the same), when its Python or its ``qrmuscle`` package is another, or when a library
-  source file changed since the server imported it;
+  that shell drops or resets, bash's ``PS1`` of an activated venv, is the same), when its
+  Python or its ``qrmuscle`` package is another, or when a library source file changed since
+  the server imported it;
 - tests/test_trust.py compares a cold ``-j1`` run with the warm ``-j2`` run byte by byte, and
   the SLURM check (no server on a cluster) compares every artefact with a warm local run.
 
@@ -73,9 +76,9 @@ TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 # What the jobs import.  First what every job needs (before the server listens), then, one import
 # at a time whenever no request waits, the rest in the order a run's jobs need it: numba and the
 # rig's compiled kernel (the emulations follow the first job; a job forked before the kernel is
-# ready compiles it itself), the library's modules floor by floor (the figure modules import
-# matplotlib), the fits' libraries.  A job forked before one of them is loaded imports it itself, as a cold
-# job would.
+# ready compiles it itself), the library's modules floor by floor (but NOT_PRELOADED, below),
+# matplotlib, the fits' libraries.  A job forked before one of them is loaded imports it
+# itself, as a cold job would.
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
