@@ -9,6 +9,7 @@ from __future__ import annotations
 import ast
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -102,7 +103,7 @@ def _job(tmp_path, env, what, shell_exe=None, **kw):
     out = tmp_path / "info.json"
     cmd = [sys.executable, str(script), str(out), what]
     if shell_exe:
-        cmd = [shell_exe, "-c", " ".join(cmd)]
+        cmd = [shell_exe, "-c", shlex.join(cmd)]
     r = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60,
                        **kw)
     info = json.loads(out.read_text()) if out.exists() else None
@@ -327,8 +328,7 @@ print(json.dumps({{
     "printoptions": repr(np.get_printoptions()), "seterr": repr(np.geterr()),
     "pandas": {{k: repr(pd.get_option(k)) for k in pd._config.config._registered_options}},
     "warnings": sorted(map(repr, warnings.filters)),  # their order follows the imports'
-    "logging": [logging.root.level,
-                                                   repr(logging.root.handlers)],
+    "logging": [logging.root.level, repr(logging.root.handlers)],
     "recursionlimit": sys.getrecursionlimit(), "modules": sorted(sys.modules),
 }}))
 '''
