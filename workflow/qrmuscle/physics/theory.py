@@ -143,3 +143,72 @@ def spring_mass_line(F_s0_N, k_N_m, n=200, g_m_s2=G_M_S2):
     force_N = np.linspace(F_s0_N * 1e-3, F_s0_N, n)
     mass_kg = force_N / g_m_s2
     return spring_mass_vmax_m_s(F_s0_N, k_N_m, mass_kg, g_m_s2), force_N
+
+
+# --- the isometric pre-phase in closed form (Eqs. 5, 6, 13, 16 with the CE end held) --------
+
+NEWTON_MAX_ITERATIONS = 200  # the taut root: at most 7 iterations (zoo muscles), 11 at R_PDE = 0.01
+
+
+def isometric_slack_time_s(initial_slack_m, F_max_N, R_PDE, D_PDE_max_N_s_m, q_AE=1.0):
+    """Time (s) a held CE takes to pull an SE slack by ``initial_slack_m`` taut.
+
+    While slack, F_SE = 0 (Eq. 16), so d_PDE = D_PDE,max R_PDE (Eq. 5) and Eq. 13 gives the
+    constant dy1/dt = -F_AE / (D_PDE,max R_PDE), F_AE = q_AE F_max (Eq. 6).
+    """
+    return initial_slack_m * D_PDE_max_N_s_m * R_PDE / (q_AE * F_max_N)
+
+
+def _taut_log_deficit(r, a, b):
+    """w = ln x solving b w - a e^w = r elementwise (the taut phase's implicit solution).
+
+    g(w) = b w - a e^w - r is increasing (g' = b - a x >= R_PDE > 0 for x <= F_AE) and concave,
+    so Newton's method from w0 = r / b (where g = -a e^w0 <= 0) climbs to the root from the
+    left without overshooting.  Each element stops on its own (its step within a few ulps of
+    its scale, or no longer rising), so an element's value does not depend on its neighbours.
+    """
+    w = r / b
+    todo = np.ones(w.shape, dtype=bool)
+    for _ in range(NEWTON_MAX_ITERATIONS):
+        i = np.flatnonzero(todo)
+        wi, ai, bi = w.flat[i], a.flat[i], b.flat[i]
+        e = ai * np.exp(wi)
+        step = (bi * wi - e - r.flat[i]) / (bi - e)
+        w.flat[i] = wi - step
+        scale = np.abs(r.flat[i]) + np.abs(bi * wi) + e
+        done = (step >= 0.0) | (np.abs(step) * (bi - e) <= 8.0 * np.finfo(float).eps * scale)
+        todo.flat[i[done]] = False
+        if not todo.any():
+            return w
+    raise ArithmeticError("isometric pre-phase: Newton's method did not converge in "
+                          f"{NEWTON_MAX_ITERATIONS} iterations")
+
+
+def isometric_se_extension_N(t_s, F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, q_AE=1.0,
+                             initial_slack_m=0.0):
+    """u = k_SE (y2 - y1 - l_SE0) (N) of a CE held at its end, ``t_s`` >= 0 after the hold began
+    from an SE slack by ``initial_slack_m`` (u < 0 while slack; F_SE = max(0, u), Eq. 16).
+
+    The exact solution of Eq. 13 with dy2/dt = 0, so du/dt = -k_SE dy1/dt:
+
+    * slack (t < t_s = ``isometric_slack_time_s``): u = -k_SE slack + k_SE F_AE t / (D R);
+    * taut: with x = F_AE - u and d_PDE = D_PDE,max (b - a x) (Eq. 5: a = (1 - R) / F_max,
+      b = a F_AE + R), dx/dt = -x k_SE / d_PDE, which separates into
+      b ln x - a x = b ln F_AE - a F_AE - k_SE (t - t_s) / D_PDE,max
+      (x = F_AE when the SE becomes taut); solved for ln x by ``_taut_log_deficit``.  This is
+      Lambert's W, x = -(b/a) W0(-(a/b) exp(...)), without its branch-point cancellation.
+      At R_PDE = 1 (a = 0) it is the exponential x = F_AE exp(-k_SE t / D_PDE,max).
+
+    Arguments broadcast against each other (parameter sets as lanes, times as columns).
+    """
+    t, F_max, R, D, k, q, slack = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float)
+          for v in (t_s, F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, q_AE, initial_slack_m)))
+    F_AE = q * F_max  # Eq. 6
+    t_slack = isometric_slack_time_s(slack, F_max, R, D, q)
+    u_slack = k * (F_AE * t / (D * R) - slack)  # F_SE = 0: d_PDE = D R (Eqs. 5, 13)
+    a = (1.0 - R) / F_max
+    b = a * F_AE + R
+    r = b * np.log(F_AE) - a * F_AE - k * np.maximum(t - t_slack, 0.0) / D
+    x = np.exp(_taut_log_deficit(r, a, b))
+    return np.where(t < t_slack, u_slack, F_AE - x)
