@@ -23,7 +23,7 @@ WINDOW_S = 0.2  # holds every mass's first velocity minimum (t_vmax < 0.04 s)
 
 @pytest.fixture(scope="module")
 def y_rel(muscle, geometry):
-    return release_state(muscle, geometry, protocols.Solver(RTOL, ATOL), 3.0)
+    return release_state(muscle, geometry, 3.0)
 
 
 def _reference_events(muscle, y0, mass, t_end, tol=1e-12):
@@ -253,47 +253,3 @@ def test_restart_on_the_switching_surface_still_sees_the_next_crossing():
     assert res.n_steps[0] < 20  # the dip was crossed by few, long steps
 
 
-def _assert_same_result(a, b):
-    for name in ("t", "y", "status", "n_steps", "n_rejected", "y_eval", "event_lane",
-                 "event_index", "event_t", "event_y"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-        assert np.asarray(getattr(a, name)).tobytes() == np.asarray(getattr(b, name)).tobytes()
-    assert a.message == b.message
-    assert a.params.keys() == b.params.keys()
-    for k in a.params:
-        assert a.params[k].tobytes() == b.params[k].tobytes(), k
-
-
-def test_distinct_lanes_integrated_once_give_solve_batchs_bits(muscle, geometry, y_rel):
-    """solve_batch_distinct: repeated lanes (here 3 masses x 4 copies, interleaved, with SE
-    switches and velocity minima as events and dense samples) integrated once per distinct
-    lane return exactly solve_batch's arrays, events included; a lane that differs in one
-    bit of one parameter is its own lane."""
-    masses = np.array([0.1, 0.6, 1.2, 0.6, 0.1, 1.2, 1.2, 0.1, 0.6, 0.6, 1.2, 0.1])
-    p = protocols.lane_params(muscle, geometry, masses.size, mass_kg=masses)
-    p["R_PDE"][11] = np.nextafter(p["R_PDE"][11], 1.0)  # one bit: a lane of its own
-    y0 = np.tile(y_rel, (masses.size, 1))
-    t_eval = np.linspace(0.0, 0.08, 17)
-    args = (model.rhs_qrm, 0.0, y0, 0.08, p, RTOL, ATOL)
-    kw = dict(events=VMAX_EVENTS, t_eval=t_eval)
-    full = I.solve_batch(*args, **kw)
-    first, inverse = I.distinct_lanes(masses, p["R_PDE"])
-    assert first.tolist() == [0, 1, 2, 11] and np.array_equal(masses[first][inverse], masses)
-    assert full.event_t.size > masses.size  # events in every lane
-    _assert_same_result(I.solve_batch_distinct(*args, **kw), full)
-    # isometric pre-phase of parameter sets repeated per load (the identifiability study)
-    from qrmuscle.studies.identifiability import muscle_sets
-
-    thetas = [[380.0, 0.17, 2400.0], [420.0, 0.2, 2000.0], [380.0, 0.17, 2400.0]]
-    m = muscle_sets(muscle, thetas, 5)
-    solver = protocols.Solver(RTOL, ATOL)
-    pre, _ = protocols.isometric_prephase(m, geometry, solver, 3.0, 15, np.array([-3.0, -1.0]))
-    y0p = np.column_stack(np.broadcast_arrays(
-        geometry.l_CE_hold_m - geometry.l_SE0_m + geometry.initial_slack_m,
-        -m.k_SE_N_m * geometry.initial_slack_m, 0.0)).astype(float)
-    pp = protocols.lane_params(m, geometry, 15, taut=0.0 if geometry.initial_slack_m > 0 else 1.0)
-    ev = I.Events(fun=lambda t, y, p: protocols.se_switch_g(y, p)[:, None], direction=(-1,),
-                  terminal=(True,), on_terminal=protocols.switch_mode)
-    ref = I.solve_batch(model.rhs_isometric, -3.0, y0p, 0.0, pp, RTOL, ATOL, events=ev,
-                        t_eval=np.array([-3.0, -1.0]), max_steps=solver.max_steps)
-    _assert_same_result(pre, ref)

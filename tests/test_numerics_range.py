@@ -177,7 +177,7 @@ def test_stiff_lane_is_predicted_and_solved_implicitly():
     muscle = muscle_from_row(parameters_row("stiff", STIFF))
     m = np.array([0.02]) * muscle.F_max_N / G_M_S2
     solver = protocols.Solver()
-    stiff, n_pred = protocols.qrm_stiff_lanes(muscle, m, 60.0, CONV_TOL, 0.3, solver)
+    stiff, n_pred = protocols.qrm_stiff_lanes(muscle, m, 60.0, CONV_TOL, solver)
     assert stiff.all() and n_pred[0] > 1e6
     geo = protocols.Geometry()
     imp = protocols.simulate_qrm(muscle, geo, solver, m, 0.3, 1e-3, [], CONV_TOL, 60.0, 0.1)

@@ -89,6 +89,9 @@ def _prephase_force_analytic(t, muscle, geometry):
 
 
 def test_isometric_prephase_force_rises_to_F_max(qrf, qrm, muscle, geometry, solver):
+    """The pre-phase is the closed form (theory.isometric_se_extension_N, Newton on ln x);
+    checked here against an independent closed form, Lambert's W from SciPy in the paper's
+    coordinates (``_prephase_force_analytic``), at every sample and at release."""
     for res in (qrf, qrm):
         np.testing.assert_allclose(res.state_release[:, 1], F_MAX, rtol=0, atol=1e-3)
     # all lanes share one pre-phase (18 and 24 identical conditions)
@@ -103,24 +106,18 @@ def test_isometric_prephase_force_rises_to_F_max(qrf, qrm, muscle, geometry, sol
     # slack for the first 4.8 ms, then the exact Eq. 13 solution
     assert 4.5e-3 < t_taut + T_RELEASE < 5.0e-3
     assert np.all(F[t < t_taut] == 0.0)
-    # samples come from the quartic dense output, whose error is not controlled: 1.8e-5 N
-    # early in the taut phase (SciPy's RK45 interpolant gives the same values to 1e-12)
-    np.testing.assert_allclose(F, F_exact, rtol=0, atol=3e-5)
-    np.testing.assert_allclose(F[t > -2.0], F_exact[t > -2.0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(F, F_exact, rtol=0, atol=1e-12)
     F_rel_exact = _prephase_force_analytic(np.array([0.0]), muscle, geometry)[0][0]
     assert 0 < F_MAX - F_rel_exact < 1e-7  # 3 s are ~19 time constants
-    # the release state is a step end: within a few atol of the exact solution
-    assert qrf.state_release[0, 1] == pytest.approx(F_rel_exact, abs=1e-6)
-    # monotonic rise: strictly while F_max - F exceeds 10 atol (the true increment per sample
-    # then dominates the solver noise), never falling by more than atol afterwards
+    assert qrf.state_release[0, 1] == pytest.approx(F_rel_exact, abs=1e-12)
+    # the held CE end: y2 = y1 + l_SE0 + u / k_SE stays at l_CE_hold to rounding
+    y1, y2 = model.lengths_m(qrf.samples_y[0, pre], muscle.k_SE_N_m, geometry.l_SE0_m)
+    np.testing.assert_allclose(y2, geometry.l_CE_hold_m, rtol=0, atol=1e-15)
+    # strictly monotonic rise once taut, until the deficit is at rounding level
     dF = np.diff(F)
     taut = t[:-1] >= t_taut
-    far = taut & (F_MAX - F[1:] > 10 * solver.atol)
-    assert far.sum() > 2000
-    assert np.all(dF[far] > 0)
-    assert np.all(dF >= -solver.atol)
-    # the SE never carries more than F_max
-    assert np.all(F <= F_MAX + solver.atol)
+    assert np.all(dF[taut & (F_MAX - F[1:] > 1e-12)] > 0) and np.all(dF >= 0)
+    assert np.all(F <= F_MAX)  # the SE never carries more than F_max
 
 
 # --- QR_M ------------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ def case(request):
     cfg = RAT if request.param == "rat" else SMALL
     muscle = muscle_from_row(parameters_row(request.param, cfg))
     geo, sol = protocols.Geometry(), protocols.Solver()
-    y0 = benchmark.release_state(muscle, geo, sol, 3.0)
+    y0 = benchmark.release_state(muscle, geo, 3.0)
     return muscle, geo, sol, y0
 
 

@@ -106,7 +106,7 @@ def test_benchmark_methods_agree_with_reference(muscle):
     """solve_ivp RK45 and the batch run the same Dormand-Prince pair at the same tolerances:
     their v_max agree with each other and with DOP853 at 1e-12."""
     geo, sol = protocols.Geometry(), protocols.Solver()
-    y0 = benchmark.release_state(muscle, geo, sol, 3.0)
+    y0 = benchmark.release_state(muscle, geo, 3.0)
     m = benchmark.benchmark_masses_kg(F_MAX, 4, 0.05, 0.9)
     v_p = benchmark.project_vmax_m_s(muscle, geo, sol, y0, m, 0.1)
     v_k = benchmark.kernel_vmax_m_s(muscle, sol, y0, m, 0.1)

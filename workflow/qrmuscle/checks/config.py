@@ -184,7 +184,7 @@ def _sweep_stiffness_errors(config, name, fraction):
         qrm, solver = config["qrm"], config["solver"]
         mass = fraction * m["F_max_N"] / G_M_S2
         n = float(predicted_steps(m["F_max_N"], R, D, m["k_SE_N_m"], mass, qrm["t_max_s"],
-                                  qrm["convergence_tolerance"], config["t_release_s"]))
+                                  qrm["convergence_tolerance"]))
         over = bool(qrm_rates_1_s(m["F_max_N"], R, D, m["k_SE_N_m"], mass)[2])
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return []  # reported by the schema and the other checks

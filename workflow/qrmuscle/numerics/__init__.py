@@ -11,7 +11,7 @@ Modules and their public names:
 * least_squares: batched_lm, NonFiniteStart
 * matrix_exp: expm (a small matrix's exponential without scipy.linalg)
 * qrm_kernel: qrm_lanes (numba; imported only by the sweeps and the benchmark)
-* stiffness: predicted_steps, predicted_prephase_steps, stiffness_message
+* stiffness: predicted_steps, stiffness_message
 """
 
 # The modules (nothing is imported here, so the package stays light to import).

@@ -6,25 +6,25 @@ Overdamped (a^2 > 4 b): a fast rate
 (a + sqrt(a^2 - 4b)) / 2 and a slow one (a - sqrt(a^2 - 4b)) / 2; the run lasts ~ ln(1/tol)
 slow time constants while an explicit Runge-Kutta method must keep h |lambda_fast| below its
 stability limit (Dormand-Prince 5(4): ~3.3 on the negative real axis).  Their ratio predicts
-the explicit step count: stiff = more steps than ``solver.stiff_steps`` (QR_M lanes and
-pre-phases then run on Radau; the compiled sweep kernel, which has none, refuses more than
-``solver.max_steps`` at parse time).
+the explicit step count: stiff = more steps than ``solver.stiff_steps`` (QR_M lanes then
+run on Radau; the compiled sweep kernel, which has none, refuses more than
+``solver.max_steps`` at parse time).  The isometric pre-phase before the release is not
+integrated (its closed form, ``theory.isometric_se_extension_N``), so it costs no steps.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..physics.timescales import decay_time_s, isometric_time_constant_s, qrm_rates_1_s
+from ..physics.timescales import decay_time_s, qrm_rates_1_s
 
 DOPRI5_STABILITY = 3.3  # |h lambda| limit of Dormand-Prince 5(4) on the negative real axis
 
 
 def predicted_steps(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, t_max_s,
-                    convergence_tol, t_release_s=0.0, load_N=None):
+                    convergence_tol, load_N=None):
     """Explicit Dormand-Prince steps a QR_M condition needs at least (stability bound only):
-    the isometric pre-phase (rate k_SE / D_PDE,max near F_max, ``t_release_s`` long) plus the
-    run after release until its oscillation has decayed to ``convergence_tol`` (or
+    the run after release until its oscillation has decayed to ``convergence_tol`` (or
     ``t_max_s``) at the fast rate's stability limit.  ``convergence_tol`` None (or 0)
     means no convergence stop (a run to the fixed horizon ``t_max_s``)."""
     fast, slow, _ = qrm_rates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, load_N)
@@ -32,15 +32,7 @@ def predicted_steps(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, t_max_s,
         t_run = np.minimum(t_max_s, decay_time_s(slow, convergence_tol))
     else:
         t_run = np.broadcast_to(np.asarray(t_max_s, dtype=float), np.shape(fast))
-    return (predicted_prephase_steps(k_SE_N_m, D_PDE_max_N_s_m, t_release_s)
-            + fast * t_run / DOPRI5_STABILITY)
-
-
-def predicted_prephase_steps(k_SE_N_m, D_PDE_max_N_s_m, t_hold_s):
-    """Explicit steps of the isometric pre-phase (held CE): F_SE relaxes to F_max at the rate
-    k_SE / d_PDE(F) -> k_SE / D_PDE,max (Eqs. 5, 13), for ``t_hold_s``."""
-    return np.asarray(t_hold_s / isometric_time_constant_s(D_PDE_max_N_s_m, k_SE_N_m)) \
-        / DOPRI5_STABILITY
+    return fast * t_run / DOPRI5_STABILITY
 
 
 def stiffness_message(name, k_SE_N_m, D_PDE_max_N_s_m, mass_kg, n_steps, limit,

@@ -2,9 +2,11 @@
 
 Isometric pre-phase from a slack SE (CE end held), release at t = 0 (``time_s`` counts from
 release), then QR_F (constant external force, Eq. 14) or QR_M (inertial mass, Eq. 15).
-Every protocol is batched: one lane per condition, all advanced by ``integrate.solve_batch``.
-The SE's slack kink (Eq. 16) and the release are discontinuities: the first is a terminal
-event that switches the SE mode and restarts the lane, the second separates two integrations.
+The pre-phase has a closed form (``theory.isometric_se_extension_N``) and is evaluated, not
+integrated; after release every protocol is batched: one lane per condition, all advanced by
+``integrate.solve_batch``.  The SE's slack kink (Eq. 16) and the release are discontinuities:
+the first is a terminal event that switches the SE mode and restarts the lane, the second
+separates the pre-phase from the integration.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..physics import model
-from ..numerics.integrate import STATUS_FAILED, Events, solve_batch, solve_batch_distinct
-from ..numerics.stiffness import predicted_prephase_steps
-from ..physics.theory import G_M_S2, hyperbola_velocity_m_s
+from ..numerics.integrate import STATUS_FAILED, Events, solve_batch
+from ..physics.theory import (G_M_S2, hyperbola_velocity_m_s, isometric_se_extension_N,
+                              isometric_slack_time_s)
 
 
 class SimulationError(RuntimeError):
@@ -50,8 +52,8 @@ class Solver:
     rtol: float = 1e-7
     atol: float = 1e-7
     max_steps: int = 500_000
-    # QR_M lanes (overdamped) and isometric pre-phases predicted to need more explicit steps
-    # than this (stiffness.predicted_steps) run on the implicit fallback (SciPy Radau) instead
+    # QR_M lanes (overdamped) predicted to need more explicit steps than this
+    # (stiffness.predicted_steps) run on the implicit fallback (SciPy Radau) instead
     stiff_steps: int = 5_000
 
 
@@ -65,14 +67,13 @@ def qrm_max_step_s(mass_kg, k_SE_N_m):
     return EVENT_STEP_FRACTION * np.sqrt(np.asarray(mass_kg, dtype=float) / k_SE_N_m)
 
 
-def qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver, load_N=None):
+def qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, solver, load_N=None):
     """(implicit mask, predicted explicit steps) of QR_M lanes (stiffness.predicted_steps)."""
     from ..numerics.stiffness import predicted_steps
     from ..physics.timescales import qrm_rates_1_s
 
     n_pred = predicted_steps(muscle.F_max_N, muscle.R_PDE, muscle.D_PDE_max_N_s_m,
-                             muscle.k_SE_N_m, mass_kg, t_max_s, convergence_tol, t_release_s,
-                             load_N)
+                             muscle.k_SE_N_m, mass_kg, t_max_s, convergence_tol, load_N)
     # stiff: many steps *and* overdamped (fast rate >> slow rate); a long underdamped run
     # needs its steps for accuracy (the oscillation must be resolved), an implicit method
     # would not save them
@@ -114,44 +115,36 @@ def _raise_failures(res, what, labels):
         raise SimulationError("; ".join(lines))
 
 
-def isometric_prephase(muscle, geometry, solver, t_hold_s, n, t_eval=None, label="lane"):
-    """Integrate the held-CE phase from t = -t_hold_s to 0 for n identical lanes.
+def isometric_prephase(muscle, geometry, t_hold_s, n, t_eval=None):
+    """The held-CE phase from t = -t_hold_s to 0 for n lanes, in closed form.
 
     The SE starts slack by ``initial_slack_m``; AE/PDE shorten (Eq. 13 with F_SE = 0) until the
-    SE becomes taut (a terminal event switches its mode), then F_CE rises towards F_AE,max.
-    Returns (BatchResult, params); ``res.y`` is the state at release.
+    SE becomes taut, then F_SE rises towards F_AE (``theory.isometric_se_extension_N``: the
+    exact solution, so no step, no stiffness and no solver tolerance enter the release state).
+    Returns (y, y_eval, params): the state [y1, u, v2] at release (n, 3), the states at
+    ``t_eval`` (n, len(t_eval), 3; None without it) and the lanes' parameters, ``taut`` the
+    SE's mode at release.  The muscle's parameters may be per-lane arrays.
     """
-    y1_0 = geometry.l_CE_hold_m - geometry.l_SE0_m + geometry.initial_slack_m
-    u0 = -muscle.k_SE_N_m * geometry.initial_slack_m
-    # u0 is per lane when the muscle's parameters are (parameter sets as lanes)
-    y0 = np.column_stack(np.broadcast_arrays(y1_0, u0, 0.0, np.zeros(n))[:3]).astype(float)
-    p = lane_params(muscle, geometry, n, taut=0.0 if geometry.initial_slack_m > 0 else 1.0)
-    ev = Events(
-        fun=lambda t, y, p: se_switch_g(y, p)[:, None],
-        direction=(-1,),
-        terminal=(True,),
-        on_terminal=switch_mode,
-    )
-    # the held CE relaxes at the rate k_SE / d_PDE ~ k_SE / D_PDE,max near F_max (Eq. 13): a
-    # stiff pre-phase (more explicit steps than solver.stiff_steps) runs on the implicit fallback
-    n_pre = predicted_prephase_steps(muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m, t_hold_s)
-    # the lanes of one parameter set are the same pre-phase (the load acts after release):
-    # integrated once per distinct lane, bit for bit what a lane alone would give
-    res = solve_batch_distinct(
-        model.rhs_isometric,
-        -t_hold_s,
-        y0,
-        0.0,
-        p,
-        solver.rtol,
-        solver.atol,
-        events=ev,
-        t_eval=t_eval,
-        max_steps=solver.max_steps,
-        implicit=np.broadcast_to(n_pre > solver.stiff_steps, (n,)),
-    )
-    _raise_failures(res, f"{muscle.name}: isometric pre-phase", [label] * n)
-    return res, res.params
+    p = lane_params(muscle, geometry, n)
+    args = (p["F_max_N"], p["R_PDE"], p["D_PDE_max_N_s_m"], p["k_SE_N_m"], p["q_AE"],
+            geometry.initial_slack_m)
+
+    def state(t_since_s, cols):
+        u = isometric_se_extension_N(t_since_s, *(np.reshape(v, (n,) + (1,) * cols)
+                                                  if np.ndim(v) else v for v in args))
+        k = p["k_SE_N_m"].reshape((n,) + (1,) * cols)
+        # the CE end stays at l_CE_hold: y2 = l_CE_hold, y1 = y2 - l_SE0 - u / k_SE
+        y1 = geometry.l_CE_hold_m - geometry.l_SE0_m - u / k
+        return np.stack([y1, u, np.zeros_like(u)], axis=-1)
+
+    y = state(np.full(n, float(t_hold_s)), 0)
+    y_eval = None
+    if t_eval is not None:
+        y_eval = state(np.asarray(t_eval, dtype=float)[None, :] + float(t_hold_s), 1)
+    t_slack = isometric_slack_time_s(geometry.initial_slack_m, p["F_max_N"], p["R_PDE"],
+                                     p["D_PDE_max_N_s_m"], p["q_AE"])
+    p["taut"] = np.where(t_hold_s >= t_slack, 1.0, 0.0)  # Eq. 16's mode at release
+    return y, y_eval, p
 
 
 @dataclass
@@ -183,8 +176,7 @@ def simulate_qrf(muscle, geometry, solver, F_ext_N, t_release_s, t_eval_s, dt_ou
     n = F_ext_N.size
     labels = [f"F_ext_N={f:.6g}" for f in F_ext_N]
     t_pre = _grid(-t_release_s, 0.0, dt_pre_s or dt_out_s, include_end=False)
-    pre, p = isometric_prephase(muscle, geometry, solver, t_release_s, n, t_pre)
-    y_rel = pre.y.copy()
+    y_rel, y_pre, p = isometric_prephase(muscle, geometry, t_release_s, n, t_pre)
     y0 = y_rel.copy()
     p["F_ext_N"] = F_ext_N.copy()
     if load_bandwidth_Hz is None:
@@ -200,7 +192,7 @@ def simulate_qrf(muscle, geometry, solver, F_ext_N, t_release_s, t_eval_s, dt_ou
     )
     _raise_failures(res, f"{muscle.name}: QR_F", labels)
     t_s = np.concatenate([t_pre, t_post])
-    ys = np.concatenate([pre.y_eval, res.y_eval], axis=1)
+    ys = np.concatenate([y_pre, res.y_eval], axis=1)
     if load_bandwidth_Hz is None:
         v_end = model.qrf_velocity_m_s(res.y, res.params)
         v_post = np.repeat(v_end[:, None], t_post.size, axis=1)
@@ -336,9 +328,8 @@ def simulate_qrm(
     n = mass_kg.size
     labels = [f"mass_kg={m:.6g}" for m in mass_kg]
     t_pre = _grid(-t_release_s, 0.0, dt_pre_s or dt_out_s, include_end=False)
-    pre, p = isometric_prephase(muscle, geometry, solver, t_release_s, n, t_pre)
-    y0 = pre.y.copy()
-    y0[:, 2] = 0.0
+    y_rel, y_pre, p = isometric_prephase(muscle, geometry, t_release_s, n, t_pre)
+    y0 = y_rel.copy()
     p["mass_kg"] = mass_kg.copy()
     if F_load_N is not None:
         p["F_load_N"] = np.broadcast_to(np.asarray(F_load_N, dtype=float), (n,)).copy()
@@ -354,7 +345,7 @@ def simulate_qrm(
         terminal=(True, False, stop) + (False,) * len(kappa_targets),
         on_terminal=_qrm_on_terminal,
     )
-    stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s, solver,
+    stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, solver,
                                model.qrm_load_N(p))
     # a stiff lane is overdamped (fast rate >> slow rate): no oscillation, no period to bound
     h_max = np.where(stiff, np.inf, qrm_max_step_s(mass_kg, muscle.k_SE_N_m))
@@ -365,7 +356,7 @@ def simulate_qrm(
     _raise_failures(res, f"{muscle.name}: QR_M", labels)
     last = int(np.max(np.sum(np.isfinite(res.y_eval[:, :, 0]), axis=1)))
     t_post = t_post[:last]
-    ys = np.concatenate([pre.y_eval, res.y_eval[:, :last]], axis=1)
+    ys = np.concatenate([y_pre, res.y_eval[:, :last]], axis=1)
     t_s = np.concatenate([t_pre, t_post])
     return QRMResult(
         mass_kg=mass_kg,

@@ -39,12 +39,9 @@ COLUMNS = ("method", "n_conditions", "wall_s", "per_condition_s", "max_rel_err_v
 REFERENCE_TOL = 1e-12
 
 
-def release_state(muscle, geometry, solver, t_release_s):
+def release_state(muscle, geometry, t_release_s):
     """State [y1, u, v2] at release (one lane of the isometric pre-phase), v2 = 0."""
-    pre, _ = isometric_prephase(muscle, geometry, solver, t_release_s, 1)
-    y = pre.y[0].copy()
-    y[2] = 0.0
-    return y
+    return isometric_prephase(muscle, geometry, t_release_s, 1)[0][0].copy()
 
 
 def _vmax_events(t, y, p):
@@ -181,7 +178,7 @@ def best_wall_s(fn, repeats):
 def run_benchmark(muscle, geometry, solver, t_release_s, sizes, n_solve_ivp, window_s,
                   mass_fractions, repeats, max_reference, log=None):
     """The benchmark table: {column: list}, one row per (method, n_conditions)."""
-    y_rel = release_state(muscle, geometry, solver, t_release_s)
+    y_rel = release_state(muscle, geometry, t_release_s)
     rows = []
 
     def add(method, n, wall, err):

@@ -114,8 +114,8 @@ def first_per_lane_min(lane, value, n):
 def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence_tol, t_max_s):
     """QR_M operating points of many masses (SPEC qrm_points columns and more), events only.
 
-    The isometric pre-phase does not depend on the mass: it is integrated once and its release
-    state starts every lane.  After release each lane runs until its oscillation has decayed
+    The isometric pre-phase does not depend on the mass: its release state (closed form)
+    starts every lane.  After release each lane runs until its oscillation has decayed
     (as in ``protocols.simulate_qrm``) with the SE switches as terminal events and every
     velocity minimum located on the dense output; v_max is the most negative of them.  The
     lanes run in the compiled kernel ``qrm_kernel.qrm_lanes`` (the method of ``solve_batch``,
@@ -123,16 +123,15 @@ def qrm_sweep_points(muscle, geometry, solver, mass_kg, t_release_s, convergence
     """
     mass_kg = np.asarray(mass_kg, dtype=float)
     n = mass_kg.size
-    pre, _ = isometric_prephase(muscle, geometry, solver, t_release_s, 1)
-    y0 = np.tile(pre.y[0], (n, 1))
-    y0[:, 2] = 0.0
+    y_rel = isometric_prephase(muscle, geometry, t_release_s, 1)[0]
+    y0 = np.tile(y_rel[0], (n, 1))
     v_ss = hyperbola_velocity_m_s(
         mass_kg * G_M_S2, muscle.F_max_N, muscle.D_PDE_max_N_s_m, muscle.R_PDE, 0.0
     )
     p = lane_params(muscle, geometry, n, mass_kg=mass_kg, v_ss_m_s=v_ss)
     # the kernel is explicit only (~100 x cheaper per step than solve_batch): a lane predicted
     # to exceed solver.max_steps is refused before it runs for minutes
-    stiff, n_pred = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, t_release_s,
+    stiff, n_pred = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol,
                                     replace(solver, stiff_steps=solver.max_steps))
     if np.any(stiff):
         i = int(np.nonzero(stiff)[0][0])
