@@ -253,3 +253,53 @@ def test_restart_on_the_switching_surface_still_sees_the_next_crossing():
     assert res.n_steps[0] < 20  # the dip was crossed by few, long steps
 
 
+
+
+# (F_max, Hill A, Hill B, k_SE, masses as fractions of the weight limit): the paper's rat, the
+# zoo's mouse EDL and a human-sized muscle (config/muscles_zoo.yaml); light masses go slack
+FINAL_CASES = {
+    "rat": (13.39, 2.68, 0.0416, 2401.0),
+    "mouse_edl": (0.4, 0.1, 0.01375, 1250.0),
+    "human": (6000.0, 1500.0, 0.24, 652174.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FINAL_CASES))
+def test_final_stop_located_after_the_loop_gives_the_same_bits(name, geometry, monkeypatch):
+    """Events.final: the convergence stop of simulate_qrm is located after the loop, with
+    the other crossings of its step; every output (end times and states, status, steps,
+    samples with their NaN after the stop, every event record, the mode parameters) is the
+    same bits as locating it in the step, for lanes that go slack, converge or hit t_max."""
+    F, A, B, k = FINAL_CASES[name]
+    R, D = theory.derive_pde_parameters(F, A, B, 0.0)
+    mus = protocols.Muscle(name, F, R, D, k)
+    masses = np.array([0.02, 0.1, 0.3, 0.6, 0.9]) * F / G
+    t_peak = np.pi * np.sqrt(masses.max() / k)
+    kw = dict(kappa_targets=[0.1, 0.3], convergence_tol=0.01, t_max_s=40 * t_peak,
+              dt_pre_s=0.5)
+    solver = protocols.Solver(1e-8, 1e-8)
+    new = protocols.simulate_qrm(mus, geometry, solver, masses, 1.0, t_peak / 50, **kw)
+    real_events = protocols.Events
+
+    def without_final(**ev):
+        return real_events(**{**ev, "final": None})
+
+    monkeypatch.setattr(protocols, "Events", without_final)
+    old = protocols.simulate_qrm(mus, geometry, solver, masses, 1.0, t_peak / 50, **kw)
+    for f in ("t_end_s", "state_end", "samples_t", "samples_y", "event_mass_index",
+              "event_kind", "event_t", "event_y"):
+        np.testing.assert_array_equal(getattr(new, f), getattr(old, f), err_msg=f)
+    for kname in old.params:
+        np.testing.assert_array_equal(new.params[kname], old.params[kname], err_msg=kname)
+    assert np.any(new.event_kind == protocols.EVENT_SE_SWITCH)  # a slack phase was crossed
+    assert np.sum(new.event_kind == protocols.EVENT_CONVERGED) >= 3  # the stop was exercised
+    assert np.any(np.isnan(new.samples_y[:, -1, 0]))  # samples after a stop are NaN
+
+
+def test_a_final_event_whose_handler_does_not_stop_fails_the_batch():
+    ev = I.Events(fun=lambda t, y, p: y[:, :1] - 0.5, direction=(-1,), terminal=(True,),
+                  on_terminal=lambda lanes, e, t, y, p: (y, np.zeros(lanes.size, bool)),
+                  final=(True,))
+    with pytest.raises(RuntimeError, match="final"):
+        I.solve_batch(lambda t, y, p: -y, 0.0, np.ones((3, 1)), 2.0, {}, 1e-8, 1e-8,
+                      events=ev)

@@ -84,12 +84,18 @@ class Events:
     +1 (g rises through 0) or 0 (either).  ``terminal[j]`` marks events that end the step at
     their root and call ``on_terminal(lanes, event, t, y, params)``, which may change
     ``params`` in place (global arrays, indexed by ``lanes``) and returns ``(y_new, stop)``.
+    ``final[j]`` (optional) marks terminal events whose handler always stops the lane: a lane
+    whose only terminal crossings in a step are final ones leaves the batch at once, and its
+    roots, events and end state are located after the loop, in one batch (the same bits:
+    each pair's root depends on its own values only).  The handler must then return
+    ``stop`` true for it, or the batch fails.
     """
 
     fun: Callable
     direction: tuple
     terminal: tuple
     on_terminal: Callable | None = None
+    final: tuple | None = None
 
 
 @dataclass
@@ -303,6 +309,7 @@ class _DeferredRoots:
         self.events = events
         self.rec = (rec_lane, rec_ev, rec_t, rec_y)
         self.parts = []
+        self.final_parts = []
         self.n = 0
 
     def add(self, lane, ev, t_lo, h, y_lo, Q, sign0, g_lo, g_hi, p):
@@ -311,13 +318,50 @@ class _DeferredRoots:
         if self.n >= self.MAX_PAIRS:
             self.flush()
 
+    def add_final(self, lane, ev, t_lo, h, y_lo, Q, sign0, g_lo, g_hi, p):
+        """The crossings of lanes stopped by a final event in this step (all their pairs of
+        the step, terminal or not): located by ``finish`` after the loop."""
+        self.final_parts.append((lane, ev, t_lo, h, y_lo, Q, sign0, g_lo, g_hi, p))
+
     def flush(self):
         if not self.parts:
             return
-        cols = list(zip(*self.parts))
+        lane, ev, t_lo, h, y_lo, Q, hi = self._located(self.parts)
+        self.parts, self.n = [], 0
+        self._record(lane, ev, t_lo + hi * h, _interp(y_lo, h, Q, hi))
+
+    def finish(self, out):
+        """Flush, then the final stops: per lane (as ``_first_terminal``) the first final
+        root cuts the step; the crossings before it are recorded, the handler is called
+        there, and the lane's end time, state and samples after it are set as if the step
+        had been cut in the loop."""
+        self.flush()
+        if not self.final_parts:
+            return
+        lane, ev, t_lo, h, y_lo, Q, hi = self._located(self.final_parts)
+        self.final_parts = []
+        owners, row = np.unique(lane, return_inverse=True)
+        kp, tp = _first_terminal(row, ev, hi, np.asarray(self.events.terminal, dtype=bool),
+                                 owners.size)
+        self._record(lane[kp], ev[kp], t_lo[kp] + hi[kp] * h[kp],
+                     _interp(y_lo[kp], h[kp], Q[kp], hi[kp]))
+        t_c = t_lo[tp] + hi[tp] * h[tp]
+        y_c, stop = self.events.on_terminal(lane[tp], ev[tp], t_c, _interp(y_lo[tp], h[tp],
+                                                                             Q[tp], hi[tp]),
+                                            out.params)
+        if not np.all(np.asarray(stop, dtype=bool)):
+            raise RuntimeError("Events.final: a final event's handler did not stop its lane")
+        out.t[lane[tp]] = t_c
+        out.y[lane[tp]] = y_c
+        if out.y_eval is not None:  # samples after the stop were taken from the uncut step
+            after = out.t_eval[None, :] > t_c[:, None]
+            out.y_eval[lane[tp]] = np.where(after[:, :, None], np.nan, out.y_eval[lane[tp]])
+
+    def _located(self, parts):
+        """The parts' pairs concatenated, with their roots (fractions of their steps)."""
+        cols = list(zip(*parts))
         lane, ev, t_lo, h, y_lo, Q, sign0, g_lo, g_hi = (np.concatenate(c) for c in cols[:9])
         p = {k: np.concatenate([q[k] for q in cols[9]]) for k in cols[9][0]}
-        self.parts, self.n = [], 0
         fun = self.events.fun
 
         def g_of_x(x, idx):
@@ -328,12 +372,11 @@ class _DeferredRoots:
                      _take(p, idx))
             return gm[np.arange(idx.size), ev[idx]] * sign0[idx]
 
-        hi = _locate_roots(g_of_x, g_lo, g_hi)
-        rec_lane, rec_ev, rec_t, rec_y = self.rec
-        rec_lane.append(lane)
-        rec_ev.append(ev)
-        rec_t.append(t_lo + hi * h)
-        rec_y.append(_interp(y_lo, h, Q, hi))
+        return lane, ev, t_lo, h, y_lo, Q, _locate_roots(g_of_x, g_lo, g_hi)
+
+    def _record(self, lane, ev, t, y):
+        for part, v in zip(self.rec, (lane, ev, t, y)):
+            part.append(v)
 
 
 @dataclass
@@ -580,9 +623,11 @@ def _first_terminal(pl, pe, hi, terminal, k_n):
 def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
     """Events in the accepted steps: non-terminal crossings of lanes without a terminal one
     are deferred (located later in large batches: a pair's root depends on its own values
-    only, so the result is the same bits); the others are located now, recorded, and each
-    lane's first terminal event cuts its step there (t_end, y_end changed in place) and calls
-    the handler.  Updates lanes.g and lanes.p; returns (cut, stop) per lane."""
+    only, so the result is the same bits); so are all crossings of a lane whose terminal
+    ones are all ``Events.final`` (the lane stops now; ``_DeferredRoots.finish``); the others
+    are located now, recorded, and each lane's first terminal event cuts its step there
+    (t_end, y_end changed in place) and calls the handler.  Updates lanes.g and lanes.p;
+    returns (cut, stop) per lane."""
     k_n = lanes.gid.size
     cut = np.zeros(k_n, dtype=bool)
     stop = np.zeros(k_n, dtype=bool)
@@ -600,6 +645,21 @@ def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
                          _dense_coeffs(K, dl), sg, g0[dl, de] * sg, g1[dl, de] * sg,
                          _take(lanes.p, dl))
             pl, pe = pl[~later], pe[~later]
+    if events.final is not None and pl.size:
+        # lanes whose terminal crossings here are all final: stopped now, located later
+        final = np.asarray(events.final, dtype=bool)
+        other = np.zeros(k_n, dtype=bool)
+        other[pl[terminal[pe] & ~final[pe]]] = True
+        fin = ~other[pl]
+        if fin.any():
+            fl, fe = pl[fin], pe[fin]
+            sg = s0[fl, fe]
+            deferred.add_final(lanes.gid[fl], fe, lanes.t[fl], lanes.h[fl], lanes.y[fl],
+                               _dense_coeffs(K, fl), sg, g0[fl, fe] * sg, g1[fl, fe] * sg,
+                               _take(lanes.p, fl))
+            cut[fl] = True
+            stop[fl] = True
+            pl, pe = pl[~fin], pe[~fin]
     if pl.size:
         sign0 = s0[pl, pe]
         hi, Qp = _pair_roots(events.fun, lanes, K, pl, pe, sign0, g0[pl, pe] * sign0,
@@ -723,7 +783,7 @@ def _explicit_loop(rhs, events, out, lanes):
         lanes.h = h_next
         lanes = _retire(lanes, out, acc, stop)
     if deferred is not None:
-        deferred.flush()
+        deferred.finish(out)
 
 
 def _sorted_events(rec, m):

@@ -344,6 +344,7 @@ def simulate_qrm(
         direction=(-1, -1, -1) + (0,) * len(kappa_targets),
         terminal=(True, False, stop) + (False,) * len(kappa_targets),
         on_terminal=_qrm_on_terminal,
+        final=(False, False, stop) + (False,) * len(kappa_targets),  # converged: stop there
     )
     stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, solver,
                                model.qrm_load_N(p))
