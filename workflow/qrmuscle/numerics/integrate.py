@@ -353,9 +353,15 @@ class _DeferredRoots:
             raise RuntimeError("Events.final: a final event's handler did not stop its lane")
         out.t[lane[tp]] = t_c
         out.y[lane[tp]] = y_c
-        if out.y_eval is not None:  # samples after the stop were taken from the uncut step
-            after = out.t_eval[None, :] > t_c[:, None]
-            out.y_eval[lane[tp]] = np.where(after[:, :, None], np.nan, out.y_eval[lane[tp]])
+        if out.y_eval is not None:  # samples after the stop, taken from the uncut step: NaN
+            t_ev = out.t_eval
+            i0 = np.searchsorted(t_ev, t_c, side="right")
+            # the step ended at t_lo + h; one more point is a margin (never sampled: NaN)
+            i1 = np.minimum(np.searchsorted(t_ev, t_lo[tp] + h[tp], side="right") + 1, t_ev.size)
+            cnt = np.maximum(i1 - i0, 0)
+            rep = np.repeat(np.arange(tp.size), cnt)
+            j = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+            out.y_eval[lane[tp][rep], j] = np.nan
 
     def _located(self, parts):
         """The parts' pairs concatenated, with their roots (fractions of their steps)."""
