@@ -364,3 +364,94 @@ def test_the_servers_preload_leaves_a_fresh_interpreters_state():
         else:
             assert a[key] == b[key], key
     assert not warm.NOT_PRELOADED & set(a["modules"])
+
+
+# A Snakemake script job as Snakemake writes it: one preamble line (here it only records which
+# process ran it), then the script.
+PREAMBLE = 'import os; open({log!r}, "a").write(f"{{os.getpid()}}\\n")  # preamble\n'
+
+
+def _snakemake_job(tmp_path, env, what="ok"):
+    """JOB behind a preamble, at .snakemake/scripts/tmp<x>.job.py, run through the job shell
+    as Snakemake runs it; returns (result, info, pids that ran the preamble)."""
+    folder = tmp_path / ".snakemake" / "scripts"
+    folder.mkdir(parents=True, exist_ok=True)
+    script = folder / "tmpa1b2c3.job.py"
+    log = tmp_path / "preamble.log"
+    log.unlink(missing_ok=True)
+    script.write_text(PREAMBLE.format(log=str(log)) + JOB)
+    out = tmp_path / "info.json"
+    out.unlink(missing_ok=True)
+    cmd = [warm.job_shell(), "-c", shlex.join([sys.executable, str(script), str(out), what])]
+    r = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    info = json.loads(out.read_text()) if out.exists() else None
+    pids = [int(x) for x in log.read_text().split()] if log.exists() else []
+    return r, info, pids
+
+
+@pytest.fixture()
+def started(tmp_path, monkeypatch):
+    """start_server as the Snakefile's onstart calls it (so the jobs' PYTHONPATH has the
+    start-up hook); yields (its process, jobs.tsv, the environment of its jobs); stops it and
+    checks PYTHONPATH is back."""
+    if warm.usable():
+        pytest.skip(warm.usable())
+    for var in (warm.SOCKET_VAR, warm.JOBS_VAR, warm.RUN_VAR, warm.DISABLE_VAR):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("PYTHONPATH", "/some/where/else")
+    proc = warm.start_server(tmp_path / "state")
+    env = warm.server_env()  # now: pytest changes PYTEST_CURRENT_TEST between test phases
+    assert os.environ["PYTHONPATH"] == os.pathsep.join([str(warm.SITE_DIR), "/some/where/else"])
+    try:
+        yield proc, tmp_path / "state" / "jobs.tsv", env
+    finally:
+        warm.stop_server(proc)
+    assert os.environ["PYTHONPATH"] == "/some/where/else"
+
+
+def test_a_snakemake_script_job_is_handed_over_before_its_preamble(started, tmp_path):
+    """The start-up hook (workflow/warm_site/sitecustomize.py) hands the job over before
+    Snakemake's preamble runs: the preamble runs once, in the server's child, never in the
+    client; the child tells the client the rule and wildcards for jobs.tsv."""
+    proc, jobs, env = started
+    r, info, pids = _snakemake_job(tmp_path, env)
+    assert r.returncode == 0, r.stderr
+    assert info["ppid"] == proc.pid and info["in_child"]
+    assert pids == [info["pid"]]  # the preamble ran in the child only
+    assert "hello from the job" in r.stdout and "not used" not in r.stderr
+    row = warm.read_jobs(jobs)[-1]
+    assert (row["kind"], row["rule"], row["wildcards"]) == ("job", "test_rule", "muscle=m")
+    r, info, pids = _snakemake_job(tmp_path, env, "exit3")  # the child's status, as before
+    assert r.returncode == 3 and pids == [info["pid"]]
+
+
+def test_a_job_the_server_refuses_early_runs_cold_once_and_says_why(started, tmp_path):
+    proc, jobs, env = started
+    r, info, pids = _snakemake_job(tmp_path, {**env, "SOME_SETTING": "x"})
+    assert r.returncode == 0, r.stderr
+    assert not info["in_child"] and pids == [info["pid"]]  # the client ran preamble and job
+    assert r.stderr.count("qrmuscle warm start not used for rule test_rule: its environment "
+                          "differs from the server's in SOME_SETTING;") == 1
+    row = warm.read_jobs(jobs)[-1]
+    assert (row["kind"], row["rule"], row["wildcards"]) == ("cold", "test_rule", "muscle=m")
+
+
+def test_the_start_up_hook_runs_the_sitecustomize_it_hides(tmp_path):
+    """Only Snakemake's script jobs are touched: a Python started with the hook on its path
+    (a plain script, ``-c``) runs the sitecustomize the hook hides, and nothing else."""
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "sitecustomize.py").write_text(
+        "import os\nopen(os.environ['MARK'], 'a').write('ran\\n')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(warm.SITE_DIR), str(other)]),
+           "MARK": str(tmp_path / "mark"), warm.SOCKET_VAR: str(tmp_path / "no-server")}
+    script = tmp_path / "plain.py"
+    script.write_text("import sitecustomize, sys\nprint(sitecustomize.__file__)\n")
+    r = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(warm.SITE_DIR / "sitecustomize.py")
+    r = subprocess.run([sys.executable, "-c", "pass"], env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "mark").read_text() == "ran\nran\n"

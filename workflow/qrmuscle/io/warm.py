@@ -100,6 +100,13 @@ START_WAIT_S = 10.0
 _HEADER = struct.Struct("!I")  # the request's length, sent with the client's descriptors
 
 _IN_CHILD = False  # True in a forked child: hand_over returns and the script goes on
+_CHILD_JOB: dict = {}  # in a child: the job's rule and wildcards, told to its client at the end
+# The start-up hook's attempt (hand_over_early) in a client that then runs its job itself:
+# {"t0": when it began, "refused": the server's reason, if it refused}
+_EARLY: dict | None = None
+# The folder of the start-up hook (workflow/warm_site/sitecustomize.py), put first on the jobs'
+# PYTHONPATH by start_server
+SITE_DIR = Path(__file__).resolve().parents[2] / "warm_site"
 
 
 # --- the client: the process Snakemake started ---------------------------------------------------
@@ -110,13 +117,22 @@ def hand_over(namespace: dict) -> None:
     this script and exit with its status (never returns).  Otherwise (no server, a refusal, the
     forked child itself, a script run on its own for debugging): return, and the script runs
     here.  ``namespace`` is the script's ``globals()``."""
-    if _IN_CHILD or "snakemake" not in namespace:
+    if "snakemake" not in namespace:
+        return
+    smk = namespace["snakemake"]
+    rule, wildcards = str(smk.rule), ",".join(f"{k}={v}" for k, v in smk.wildcards.items())
+    if _IN_CHILD:
+        _CHILD_JOB.update(rule=rule, wildcards=wildcards)
         return
     path = os.environ.get(SOCKET_VAR)
     if not path:
         return
-    smk = namespace["snakemake"]
-    rule, wildcards = str(smk.rule), ",".join(f"{k}={v}" for k, v in smk.wildcards.items())
+    if _EARLY is not None:  # the start-up hook asked already: the job runs here
+        if "refused" in _EARLY:
+            print(f"qrmuscle warm start not used for rule {rule}: {_EARLY['refused']}; "
+                  "running it in this process", file=sys.stderr)
+        _account_cold(rule, wildcards, _EARLY["t0"])
+        return
     t0 = time.monotonic()
     try:
         if not _wait_for_socket(path, START_WAIT_S):
@@ -126,22 +142,57 @@ def hand_over(namespace: dict) -> None:
     except OSError:  # not listening: the server took too long to start, died or has stopped
         _account_cold(rule, wildcards, t0)
         return
+    script = namespace.get("__real_file__", namespace.get("__file__"))
     with conn, conn.makefile("rb") as replies:
-        reply = _request(conn, replies, namespace)
+        reply = _request(conn, replies, script, list(sys.path))
         if "refused" in reply:
             print(f"qrmuscle warm start not used for rule {rule}: {reply['refused']}; "
                   "running it in this process", file=sys.stderr)
             _account_cold(rule, wildcards, t0)
             return
-        done = reply
-        try:  # the child's own last word, or the server's (it reaps a child that crashed)
-            while "status" not in done:
-                done = _read_message(replies)
-        except (OSError, ValueError) as e:
-            done = {"status": 1, "child_cpu_s": float("nan"), "error": str(e)}
-        if "error" in done:
-            print(f"qrmuscle warm start: lost the server running rule {rule}: {done['error']}",
-                  file=sys.stderr)
+        _finish(replies, reply, t0, rule, wildcards)
+
+
+def hand_over_early(script: str) -> None:
+    """The start-up hook's hand-over (``workflow/warm_site/sitecustomize.py``), before
+    Snakemake's preamble has run: as ``hand_over``, with the script's own path and the
+    ``sys.path`` Python will give it (its folder first); the rule and wildcards, which only
+    the unpickled job knows, come back from the child.  Where the server does not take the
+    job, it returns and records why: the script's ``hand_over`` then runs the job here."""
+    global _EARLY
+    path = os.environ.get(SOCKET_VAR)
+    if _IN_CHILD or not path or usable():
+        return
+    t0 = time.monotonic()
+    try:
+        if not _wait_for_socket(path, START_WAIT_S):
+            raise FileNotFoundError(path)
+        conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        conn.connect(path)
+    except OSError:
+        _EARLY = {"t0": t0}
+        return
+    with conn, conn.makefile("rb") as replies:
+        reply = _request(conn, replies, script, [os.path.dirname(script), *sys.path])
+        if "refused" in reply:
+            _EARLY = {"t0": t0, "refused": reply["refused"]}
+            return
+        _finish(replies, reply, t0, None, None)
+
+
+def _finish(replies, reply, t0: float, rule, wildcards) -> None:
+    """Wait for the accepted job's status, account it, exit with it (never returns)."""
+    done = reply
+    try:  # the child's own last word, or the server's (it reaps a child that crashed)
+        while "status" not in done:
+            done = _read_message(replies)
+    except (OSError, ValueError) as e:
+        done = {"status": 1, "child_cpu_s": float("nan"), "error": str(e)}
+    rule = rule if rule is not None else done.get("rule", "")
+    wildcards = wildcards if wildcards is not None else done.get("wildcards", "")
+    if "error" in done:
+        print(f"qrmuscle warm start: lost the server running rule {rule}: {done['error']}",
+              file=sys.stderr)
     _append(JOBS_VAR, "job", rule, wildcards, _own_cpu_s(), done["child_cpu_s"],
             time.monotonic() - t0)
     sys.stdout.flush()
@@ -166,15 +217,15 @@ def _wait_for_socket(path: str, timeout_s: float) -> bool:
     return True
 
 
-def _request(conn: socket.socket, replies, namespace: dict) -> dict:
+def _request(conn: socket.socket, replies, script: str, sys_path: list) -> dict:
     import qrmuscle
 
     req = {
-        "script": namespace.get("__real_file__", namespace.get("__file__")),
+        "script": script,
         "cwd": os.getcwd(),
         "env": dict(os.environ),
         "argv": list(sys.argv),
-        "path": list(sys.path),
+        "path": sys_path,
         "python": sys.executable,
         "package": str(Path(qrmuscle.__file__).resolve().parent),
     }
@@ -308,6 +359,9 @@ def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | 
     sock = os.path.join(sock_dir, "s")
     os.environ[JOBS_VAR] = str(jobs.resolve())
     os.environ[SOCKET_VAR] = sock  # before the server's environment is taken: both have it
+    _PYTHONPATH_BEFORE[:] = [os.environ.get("PYTHONPATH")]
+    os.environ["PYTHONPATH"] = os.pathsep.join(  # the jobs' start-up hook (hand_over_early)
+        [str(SITE_DIR)] + ([_PYTHONPATH_BEFORE[0]] if _PYTHONPATH_BEFORE[0] else []))
     env = server_env()
     log = open(state / "server.log", "w")
     try:
@@ -318,6 +372,7 @@ def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | 
             start_new_session=True)  # a Ctrl-C reaches Snakemake, which stops it
     except OSError:
         os.environ.pop(SOCKET_VAR)
+        _restore_pythonpath()
         raise
     finally:
         log.close()
@@ -326,11 +381,24 @@ def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | 
     return proc
 
 
+_PYTHONPATH_BEFORE: list = []  # PYTHONPATH as it was before start_server put SITE_DIR first
+
+
+def _restore_pythonpath() -> None:
+    if _PYTHONPATH_BEFORE:
+        before = _PYTHONPATH_BEFORE.pop()
+        if before is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = before
+
+
 def stop_server(proc: subprocess.Popen | None, timeout_s: float = 30.0) -> None:
     """Stop the server (it kills any child still running) and wait for it, so that its CPU is
     counted in Snakemake's own (RUSAGE_CHILDREN)."""
     for var in (SOCKET_VAR, JOBS_VAR, RUN_VAR):
         os.environ.pop(var, None)
+    _restore_pythonpath()
     if proc is None or proc.poll() is not None:
         return
     proc.terminate()
@@ -617,7 +685,8 @@ def _run_child(req, fds, conn, listener, sel) -> None:
             # told here, not when the server reaps this child: the server may be busy with one
             # of its imports for a second
             ru = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-            msg = {"status": code, "child_cpu_s": sum(r.ru_utime + r.ru_stime for r in ru)}
+            msg = {"status": code, "child_cpu_s": sum(r.ru_utime + r.ru_stime for r in ru),
+                   **_CHILD_JOB}
             conn.sendall(json.dumps(msg).encode() + b"\n")
         finally:
             os._exit(code)
