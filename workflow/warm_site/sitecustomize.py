@@ -41,8 +41,10 @@ def _hand_over_early() -> None:
                 return  # a script that does not ask for the warm start runs as it is
     except OSError:
         return
-    from qrmuscle.io.warm import hand_over_early
-
+    try:
+        from qrmuscle.io.warm import hand_over_early
+    except ImportError:  # another interpreter (a conda env's) without the library: no server's
+        return
     hand_over_early(script)  # returns only when the job runs in this process after all
 
 

@@ -700,4 +700,17 @@ def main(argv=None) -> None:
     if len(argv) != 2:
         raise SystemExit("usage: python -c 'from qrmuscle.io.warm import main; main()' "
                          "SOCKET PARENT_PID")
-    serve(argv[0], int(argv[1]))
+    code = 0
+    try:
+        serve(argv[0], int(argv[1]))
+    except Exception:
+        import traceback
+
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # Its children reaped, its socket removed, its line in jobs.tsv written: the interpreter's
+    # teardown of the preloaded stack (numba's LLVM, matplotlib, pandas) would take another
+    # 0.5-0.7 s, which Snakemake's onsuccess waits for at the end of every run.
+    os._exit(code)
