@@ -77,6 +77,7 @@ rule external_analysis_kappa:
         "results/benchmarks/rules/external_analysis_kappa/{dataset}.tsv"
     wildcard_constraints:
         dataset=_external.wildcard_pattern(EXTERNAL_KAPPA),
+    priority: 1  # as external_analysis: the rig example's 4 s structure fit follows it
     conda:
         ENV
     params:

@@ -7,6 +7,7 @@ rule extract_qrf:
         "results/logs/{muscle}/extract_qrf.log",
     benchmark:
         "results/benchmarks/rules/extract_qrf/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:
@@ -27,6 +28,7 @@ rule extract_qrm:
         "results/logs/{muscle}/extract_qrm.log",
     benchmark:
         "results/benchmarks/rules/extract_qrm/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:

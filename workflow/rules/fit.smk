@@ -12,6 +12,7 @@ rule fit_hyperbolas:
         "results/logs/{muscle}/fit_hyperbolas.log",
     benchmark:
         "results/benchmarks/rules/fit_hyperbolas/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:
@@ -29,6 +30,7 @@ rule qrm_convergence:
         "results/logs/{muscle}/qrm_convergence.log",
     benchmark:
         "results/benchmarks/rules/qrm_convergence/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:

@@ -7,6 +7,7 @@ rule simulate_qrf:
         "results/logs/{muscle}/simulate_qrf.log",
     benchmark:
         "results/benchmarks/rules/simulate_qrf/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:
@@ -31,6 +32,7 @@ rule simulate_qrm:
         "results/logs/{muscle}/simulate_qrm.log",
     benchmark:
         "results/benchmarks/rules/simulate_qrm/{muscle}.tsv"
+    priority: 1  # the simulated chain beside the example datasets, not a tail of small jobs
     conda:
         ENV
     params:
