@@ -253,10 +253,8 @@ def test_restart_on_the_switching_surface_still_sees_the_next_crossing():
     assert res.n_steps[0] < 20  # the dip was crossed by few, long steps
 
 
-
-
-# (F_max, Hill A, Hill B, k_SE, masses as fractions of the weight limit): the paper's rat, the
-# zoo's mouse EDL and a human-sized muscle (config/muscles_zoo.yaml); light masses go slack
+# (F_max, Hill A, Hill B, k_SE): the paper's rat, the zoo's mouse EDL and a human-sized muscle
+# (config/muscles_zoo.yaml); the test's lightest masses go slack
 FINAL_CASES = {
     "rat": (13.39, 2.68, 0.0416, 2401.0),
     "mouse_edl": (0.4, 0.1, 0.01375, 1250.0),

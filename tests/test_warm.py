@@ -398,15 +398,16 @@ def started(tmp_path, monkeypatch):
         pytest.skip(warm.usable())
     for var in (warm.SOCKET_VAR, warm.JOBS_VAR, warm.RUN_VAR, warm.DISABLE_VAR):
         monkeypatch.delenv(var, raising=False)
-    monkeypatch.setenv("PYTHONPATH", "/some/where/else")
+    before = os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH"), "/some/where/else"]))
+    monkeypatch.setenv("PYTHONPATH", before)
     proc = warm.start_server(tmp_path / "state")
     env = warm.server_env()  # now: pytest changes PYTEST_CURRENT_TEST between test phases
-    assert os.environ["PYTHONPATH"] == os.pathsep.join([str(warm.SITE_DIR), "/some/where/else"])
+    assert os.environ["PYTHONPATH"] == os.pathsep.join([str(warm.SITE_DIR), before])
     try:
         yield proc, tmp_path / "state" / "jobs.tsv", env
     finally:
         warm.stop_server(proc)
-    assert os.environ["PYTHONPATH"] == "/some/where/else"
+    assert os.environ["PYTHONPATH"] == before
 
 
 def test_a_snakemake_script_job_is_handed_over_before_its_preamble(started, tmp_path):
