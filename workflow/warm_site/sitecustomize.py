@@ -7,7 +7,9 @@ imports the ``snakemake`` package, 0.1-0.15 s of CPU and of latency per job that
 forked child pays again anyway (it runs the script whole, preamble included).  In every other
 process, and wherever the server does not take the job, it does nothing, and the script goes on
 as it would have.  Either way it first runs the ``sitecustomize`` it hides on ``sys.path``, if
-there is one (Debian's Python has one).
+there is one (Debian's Python has one).  It recognises a job by where Snakemake (9.27, pinned)
+writes it, ``.snakemake/scripts/``: should a later Snakemake write it elsewhere, the hook
+matches nothing and the script's own ``hand_over(globals())`` hands the job over, as before.
 """
 
 import os
