@@ -134,12 +134,8 @@ def hand_over(namespace: dict) -> None:
         _account_cold(rule, wildcards, _EARLY["t0"])
         return
     t0 = time.monotonic()
-    try:
-        if not _wait_for_socket(path, START_WAIT_S):
-            raise FileNotFoundError(path)
-        conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        conn.connect(path)
-    except OSError:  # not listening: the server took too long to start, died or has stopped
+    conn = _connect(path)
+    if conn is None:
         _account_cold(rule, wildcards, t0)
         return
     script = namespace.get("__real_file__", namespace.get("__file__"))
@@ -164,12 +160,8 @@ def hand_over_early(script: str) -> None:
     if _IN_CHILD or not path or usable():
         return
     t0 = time.monotonic()
-    try:
-        if not _wait_for_socket(path, START_WAIT_S):
-            raise FileNotFoundError(path)
-        conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        conn.connect(path)
-    except OSError:
+    conn = _connect(path)
+    if conn is None:
         _EARLY = {"t0": t0}
         return
     with conn, conn.makefile("rb") as replies:
@@ -198,6 +190,19 @@ def _finish(replies, reply, t0: float, rule, wildcards) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(int(done["status"]))  # the script's own code ran in the child, never here
+
+
+def _connect(path: str) -> socket.socket | None:
+    """A connection to the server, or None when it is not listening (it took too long to
+    start, died or has stopped)."""
+    try:
+        if not _wait_for_socket(path, START_WAIT_S):
+            return None
+        conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        conn.connect(path)
+    except OSError:
+        return None
+    return conn
 
 
 def _wait_for_socket(path: str, timeout_s: float) -> bool:

@@ -346,9 +346,8 @@ class _DeferredRoots:
         self._record(lane[kp], ev[kp], t_lo[kp] + hi[kp] * h[kp],
                      _interp(y_lo[kp], h[kp], Q[kp], hi[kp]))
         t_c = t_lo[tp] + hi[tp] * h[tp]
-        y_c, stop = self.events.on_terminal(lane[tp], ev[tp], t_c, _interp(y_lo[tp], h[tp],
-                                                                             Q[tp], hi[tp]),
-                                            out.params)
+        y_c = _interp(y_lo[tp], h[tp], Q[tp], hi[tp])
+        y_c, stop = self.events.on_terminal(lane[tp], ev[tp], t_c, y_c, out.params)
         if not np.all(np.asarray(stop, dtype=bool)):
             raise RuntimeError("Events.final: a final event's handler did not stop its lane")
         out.t[lane[tp]] = t_c
@@ -358,9 +357,7 @@ class _DeferredRoots:
             i0 = np.searchsorted(t_ev, t_c, side="right")
             # the step ended at t_lo + h; one more point is a margin (never sampled: NaN)
             i1 = np.minimum(np.searchsorted(t_ev, t_lo[tp] + h[tp], side="right") + 1, t_ev.size)
-            cnt = np.maximum(i1 - i0, 0)
-            rep = np.repeat(np.arange(tp.size), cnt)
-            j = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+            rep, j = _ranges(i0, np.maximum(i1 - i0, 0))
             out.y_eval[lane[tp][rep], j] = np.nan
 
     def _located(self, parts):
@@ -626,6 +623,16 @@ def _first_terminal(pl, pe, hi, terminal, k_n):
     return np.nonzero(keep)[0], term_pairs
 
 
+def _bracket(lanes, K, rows, ev, s0, g0, g1):
+    """What ``_DeferredRoots`` keeps of the crossings (lane rows, events) of this step: global
+    lanes, events, step start, size and state, dense coefficients, the sign at the start and
+    the sign-normalised values at both ends, the parameters."""
+    sg = s0[rows, ev]
+    return (lanes.gid[rows], ev, lanes.t[rows], lanes.h[rows], lanes.y[rows],
+            _dense_coeffs(K, rows), sg, g0[rows, ev] * sg, g1[rows, ev] * sg,
+            _take(lanes.p, rows))
+
+
 def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
     """Events in the accepted steps: non-terminal crossings of lanes without a terminal one
     are deferred (located later in large batches: a pair's root depends on its own values
@@ -645,11 +652,7 @@ def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
         term_lane[pl[terminal[pe]]] = True
         later = ~term_lane[pl]
         if later.any():
-            dl, de = pl[later], pe[later]
-            sg = s0[dl, de]
-            deferred.add(lanes.gid[dl], de, lanes.t[dl], lanes.h[dl], lanes.y[dl],
-                         _dense_coeffs(K, dl), sg, g0[dl, de] * sg, g1[dl, de] * sg,
-                         _take(lanes.p, dl))
+            deferred.add(*_bracket(lanes, K, pl[later], pe[later], s0, g0, g1))
             pl, pe = pl[~later], pe[~later]
     if events.final is not None and pl.size:
         # lanes whose terminal crossings here are all final: stopped now, located later
@@ -658,13 +661,9 @@ def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
         other[pl[terminal[pe] & ~final[pe]]] = True
         fin = ~other[pl]
         if fin.any():
-            fl, fe = pl[fin], pe[fin]
-            sg = s0[fl, fe]
-            deferred.add_final(lanes.gid[fl], fe, lanes.t[fl], lanes.h[fl], lanes.y[fl],
-                               _dense_coeffs(K, fl), sg, g0[fl, fe] * sg, g1[fl, fe] * sg,
-                               _take(lanes.p, fl))
-            cut[fl] = True
-            stop[fl] = True
+            deferred.add_final(*_bracket(lanes, K, pl[fin], pe[fin], s0, g0, g1))
+            cut[pl[fin]] = True
+            stop[pl[fin]] = True
             pl, pe = pl[~fin], pe[~fin]
     if pl.size:
         sign0 = s0[pl, pe]
@@ -691,6 +690,12 @@ def _bracket_events(events, lanes, K, acc, t_end, y_end, deferred, out):
     return cut, stop
 
 
+def _ranges(i0, cnt):
+    """The index ranges i0[r] ... i0[r] + cnt[r] - 1, concatenated: (r of each, index)."""
+    rep = np.repeat(np.arange(i0.size), cnt)
+    return rep, np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+
+
 def _sample_dense(out, lanes, K, ai, t_end):
     """Dense output at the t_eval points inside the accepted steps (rows ai), each step
     (t, t_end] of its lane."""
@@ -701,8 +706,7 @@ def _sample_dense(out, lanes, K, ai, t_end):
     cnt = i1 - i0
     if not cnt.sum():
         return
-    rep = np.repeat(np.arange(ai.size), cnt)
-    j = np.repeat(i0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    rep, j = _ranges(i0, cnt)
     rows = ai[rep]
     x = (t_eval[j] - ta[rows]) / ha[rows]
     with_out = np.nonzero(cnt)[0]  # dense coefficients once per lane with output
