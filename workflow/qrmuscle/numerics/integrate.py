@@ -305,9 +305,9 @@ class _DeferredRoots:
 
     MAX_PAIRS = 16384  # flush when this many pairs wait: bounded memory, amortised calls
 
-    def __init__(self, events, rec_lane, rec_ev, rec_t, rec_y):
+    def __init__(self, events, record):
         self.events = events
-        self.rec = (rec_lane, rec_ev, rec_t, rec_y)
+        self._record = record  # _Output.record: appends located events
         self.parts = []
         self.final_parts = []
         self.n = 0
@@ -376,10 +376,6 @@ class _DeferredRoots:
             return gm[np.arange(idx.size), ev[idx]] * sign0[idx]
 
         return lane, ev, t_lo, h, y_lo, Q, _locate_roots(g_of_x, g_lo, g_hi)
-
-    def _record(self, lane, ev, t, y):
-        for part, v in zip(self.rec, (lane, ev, t, y)):
-            part.append(v)
 
 
 @dataclass
@@ -764,7 +760,7 @@ def _retire(lanes, out, acc, stop):
 def _explicit_loop(rhs, events, out, lanes):
     """Advance the explicit lanes, all together, until every one has left the batch."""
     m = out.y.shape[1]
-    deferred = _DeferredRoots(events, *out.rec) if events else None
+    deferred = _DeferredRoots(events, out.record) if events else None
     K = np.empty((7,) + lanes.y.shape)
     while lanes.gid.size:
         lanes.h = np.minimum(np.minimum(lanes.h, lanes.t_stop - lanes.t), lanes.h_max)
