@@ -185,6 +185,46 @@ def test_bounds_and_horizon_follow_the_muscle():
     assert t == pytest.approx(np.pi * np.sqrt(0.9 / (0.2 * MUSCLE.k_SE_N_m)), rel=1e-12)
 
 
+# (F_max, Hill A, Hill B, k_SE): the rat, the zoo's mouse EDL and a human-sized muscle
+PEAK_MUSCLES = {"rat": (F_MAX, A, B, K), "mouse_edl": (0.4, 0.1, 0.01375, 1250.0),
+                "human": (6000.0, 1500.0, 0.24, 652174.0)}
+
+
+@pytest.mark.parametrize("name", sorted(PEAK_MUSCLES))
+def test_stop_at_the_first_peak_finds_the_same_v_max(name):
+    """The identifiability fits stop a QR_M lane at its first velocity minimum
+    (``simulate_qrm(stop_at_peak=True)``): over the fits' parameter box (the truth, every
+    corner of the default bounds 0.2-5 x truth, R clipped at 0.999) and the default masses,
+    v_max and t_vmax are the same bits as from the whole horizon, where ``peak_states`` takes
+    the most negative of all minima: the first peak is the fastest (the oscillation decays),
+    and an overdamped lane (no minimum) runs to the horizon either way.  Both kinds occur."""
+    F, a, b, k = PEAK_MUSCLES[name]
+    r, d = derive_pde_parameters(F, a, b, 0.0)
+    base = Muscle(name, F, r, d, k)
+    truth = np.array([d, r, k])
+    lo, hi = 0.2 * truth, np.minimum(5.0 * truth, [np.inf, idf.R_PDE_MAX, np.inf])
+    corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T
+    thetas = np.vstack([truth, corners])
+    masses = np.array([0.07326363, 0.21979089, 0.43958178, 0.65937267]) * F / G_M_S2
+    t_max = idf.qrm_horizon_s(base, masses, 0.2, 1.0)
+    args = (idf.muscle_sets(base, thetas, masses.size), Geometry(), Solver(),
+            np.tile(masses, len(thetas)), 3.0, t_max, [])
+    kw = dict(convergence_tol=1e-9, t_max_s=t_max, dt_pre_s=3.0)
+    full = simulate_qrm(*args, **kw)
+    first = simulate_qrm(*args, **kw, stop_at_peak=True)
+    s_full, t_full, kind, n_min = idf.peak_states(full)
+    s_first, t_first, kind_first, _ = idf.peak_states(first)
+    np.testing.assert_array_equal(s_first, s_full)
+    np.testing.assert_array_equal(t_first, t_full)
+    assert list(kind_first) == list(kind)
+    interior = kind == "interior"
+    assert interior.any() and (~interior).any()  # both kinds met
+    assert np.max(n_min) >= 2  # lanes with later minima, which the stop skips
+    # the stop cut the interior lanes at their peak, the others ran on
+    np.testing.assert_array_equal(first.t_end_s[interior], t_full[interior])
+    assert np.all(first.t_end_s[~interior] == full.t_end_s[~interior])
+
+
 def test_noisy_qrm_pins_k_SE_but_not_the_damper():
     """With realistic noise QR_M determines k_SE to a few per cent, not R_PDE: R runs to its
     bound, so the fit is not trusted (issue 10/11: a fit at a bound is no result) and nothing

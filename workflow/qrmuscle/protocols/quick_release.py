@@ -292,6 +292,12 @@ def _qrm_on_terminal(lanes, event, t, y, params):
     return y, event == EVENT_CONVERGED
 
 
+def _qrm_on_terminal_peak(lanes, event, t, y, params):
+    """As _qrm_on_terminal; a lane also stops at its first velocity minimum (stop_at_peak)."""
+    y, stop = _qrm_on_terminal(lanes, event, t, y, params)
+    return y, stop | (event == EVENT_VMAX)
+
+
 @dataclass
 class QRMResult:
     mass_kg: np.ndarray
@@ -309,7 +315,7 @@ class QRMResult:
 
 def simulate_qrm(
     muscle, geometry, solver, mass_kg, t_release_s, dt_out_s, kappa_targets,
-    convergence_tol=0.01, t_max_s=120.0, dt_pre_s=None, F_load_N=None,
+    convergence_tol=0.01, t_max_s=120.0, dt_pre_s=None, F_load_N=None, stop_at_peak=False,
 ):
     """Quick releases against inertial masses (QR_M), Eq. 13 with Eq. 15.
 
@@ -323,6 +329,9 @@ def simulate_qrm(
     (``convergence_tol=None``: no convergence stop, every lane runs to ``t_max_s``).
     ``F_load_N`` (per mass, optional) adds a constant force to the weight (mixed loads); the
     steady state is then F = m g + F_load.  The muscle's parameters may be per-lane arrays.
+    ``stop_at_peak``: a lane also stops at its first velocity minimum (its ``t_end_s`` and
+    ``state_end`` are then that peak's), for a caller that needs only the peak: every step
+    before the stop is the same as without it, so the peak's event is the same bits.
     """
     mass_kg = np.asarray(mass_kg, dtype=float)
     n = mass_kg.size
@@ -342,9 +351,10 @@ def simulate_qrm(
         # without the stop, the convergence function is shifted by |v_ss| so it has no root
         fun=_qrm_event_fun(kappa_targets, 0.5 * convergence_tol if stop else -1.0),
         direction=(-1, -1, -1) + (0,) * len(kappa_targets),
-        terminal=(True, False, stop) + (False,) * len(kappa_targets),
-        on_terminal=_qrm_on_terminal,
-        final=(False, False, stop) + (False,) * len(kappa_targets),  # converged: stop there
+        terminal=(True, stop_at_peak, stop) + (False,) * len(kappa_targets),
+        on_terminal=_qrm_on_terminal_peak if stop_at_peak else _qrm_on_terminal,
+        # converged (and, with stop_at_peak, the first peak): the lane stops there
+        final=(False, stop_at_peak, stop) + (False,) * len(kappa_targets),
     )
     stiff, _ = qrm_stiff_lanes(muscle, mass_kg, t_max_s, convergence_tol, solver,
                                model.qrm_load_N(p))

@@ -75,9 +75,13 @@ def qrf_velocities_m_s(base, geometry, solver, protocol, thetas, forces_N):
 def qrm_peaks(base, geometry, solver, protocol, thetas, masses_kg):
     """QR_M peak velocity and its time, each (S, n_masses), one batched integration.
 
-    v_max is the most negative located velocity minimum (acceleration zero) within
-    ``qrm_t_max_s`` after release, or the end state when the approach is monotone
-    (overdamped parameter sets met along a fit's path; see ``manifold.peak_states``).
+    v_max is the first located velocity minimum (acceleration zero) within ``qrm_t_max_s``
+    after release, where each lane stops (``stop_at_peak``: the later minima of a decaying
+    oscillation are slower, and the steps before the stop are those of the whole run, so the
+    peak is the same bits as the most negative minimum of the whole horizon; checked over the
+    fits' parameter box for muscles from mouse to human in tests/test_beyond.py), or the end
+    state when the approach is monotone (overdamped parameter sets met along a fit's path;
+    see ``manifold.peak_states``).
     """
     masses_kg = np.asarray(masses_kg, dtype=float)
     th = np.atleast_2d(thetas)
@@ -85,7 +89,7 @@ def qrm_peaks(base, geometry, solver, protocol, thetas, masses_kg):
     res = simulate_qrm(
         muscle_sets(base, th, n), geometry, solver, np.tile(masses_kg, S), protocol.t_release_s,
         protocol.qrm_t_max_s, [], convergence_tol=protocol.convergence_tol,
-        t_max_s=protocol.qrm_t_max_s, dt_pre_s=protocol.t_release_s,
+        t_max_s=protocol.qrm_t_max_s, dt_pre_s=protocol.t_release_s, stop_at_peak=True,
     )
     states, t, _, _ = peak_states(res)
     return states[:, 2].reshape(S, n), t.reshape(S, n)
