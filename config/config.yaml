@@ -37,8 +37,9 @@ qrm:
   kappa_min_speed_m_s: 1.0e-4   # kappa_v = 1 - v1/v2 is undefined at v2 = 0 (release instant)
   convergence_tolerance: 0.01   # end point within 1 % of the kappa_v = 0 hyperbola
   t_max_s: 120.0                # safety cap; runs stop when converged (seconds, see README)
-  convergence_horizon_s: 5.0    # convergence judged at this fixed time after release, without
-                                # the stop event (the default masses stop by 1.9 s; README)
+  convergence_horizon_time_scales: 3.6  # convergence judged, without the stop event, at this
+                                # x the slowest mass's decay time ln(2/tol)/rate, rounded up to
+                                # 2 digits (rat: 5.0 s; its default masses stop by 1.9 s; README)
 
 solver:                   # Dormand-Prince 5(4), the paper's ode45 tolerances
   rtol: 1.0e-7

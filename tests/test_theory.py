@@ -266,3 +266,24 @@ def test_time_scales_have_one_home_and_their_limits():
             assert t == pytest.approx(np.pi * np.sqrt(m / kk), rel=1e-14)
         assert bool(over) == (kk == 1e5)
     assert ts.decay_time_s(2.0, 2e-3) == pytest.approx(np.log(1000.0) / 2.0, rel=1e-14)
+
+
+def test_convergence_horizon_is_the_muscles_own_decay_time():
+    """qrm_convergence's horizon: 3.6 x the slowest mass's decay time to the tolerance, rounded
+    up to two significant digits.  The rat's default 24 masses (0.05-1.2 kg, its slowest rate
+    3.84 / s) give the 5.0 s it was judged at before the horizon was in time scales; the mouse
+    EDL's (0.4 N, k_SE 1250 N/m, its masses the rat's weight fractions) 0.91 s; never
+    shorter than the unrounded time."""
+    from qrmuscle.physics import timescales as ts
+
+    assert [ts.ceil_significant(x) for x in (4.964, 5.0, 0.9056, 0.0012301, 123.4, 9.99)] == [
+        5.0, 5.0, 0.91, 0.0013, 130.0, 10.0]
+    cases = {"rat": (13.39, 2.68, 0.0416, 2401.0, 5.0),
+             "mouse_edl": (0.4, 0.1, 0.01375, 1250.0, 0.91)}
+    for F, A, B, k, expected in cases.values():
+        R, D = theory.derive_pde_parameters(F, A, B)
+        m = np.linspace(0.05, 1.2, 24) * F / 13.39
+        h = ts.qrm_convergence_horizon_s(F, R, D, k, m, 0.01, 3.6)
+        _, slow, _ = ts.qrm_rates_1_s(F, R, D, k, m)
+        exact = 3.6 * np.log(2.0 / 0.01) / np.min(slow)
+        assert h == expected and exact <= h < exact * 1.1

@@ -35,7 +35,8 @@ rule qrm_convergence:
         ENV
     params:
         masses_kg=masses,
-        horizon_s=config["qrm"]["convergence_horizon_s"],
+        horizon_time_scales=config["qrm"]["convergence_horizon_time_scales"],
+        convergence_tolerance=config["qrm"]["convergence_tolerance"],
         t_release_s=config["t_release_s"],
         solver=config["solver"],
         model=config["model"],

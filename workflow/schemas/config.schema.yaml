@@ -51,7 +51,7 @@ properties:
     type: object
     additionalProperties: false
     required: [kappa_targets, kappa_min_speed_m_s, convergence_tolerance, t_max_s,
-               convergence_horizon_s]
+               convergence_horizon_time_scales]
     properties:
       weight_fractions:
         type: array
@@ -64,7 +64,7 @@ properties:
       kappa_min_speed_m_s: {type: number, minimum: 0, description: "kappa_v crossings with |v| below this are not reported (kappa_v is undefined at v = 0)"}
       convergence_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "end point's relative distance from the kappa_v = 0 hyperbola"}
       t_max_s: {type: number, exclusiveMinimum: 0, description: "safety cap on a QR_M run's duration (s)"}
-      convergence_horizon_s: {type: number, exclusiveMinimum: 0, description: "fixed time after release at which convergence is judged (s)"}
+      convergence_horizon_time_scales: {type: number, exclusiveMinimum: 0, description: "convergence is judged (no stop rule) at this many times the slowest mass's decay time to qrm.convergence_tolerance, rounded up to two significant digits"}
   solver:
     type: object
     additionalProperties: false

@@ -54,3 +54,24 @@ def decay_time_s(slow_rate_1_s, tolerance):
     """Time (s) for an oscillation decaying at ``slow_rate_1_s`` to fall from 2 to
     ``tolerance`` (relative): ln(2 / tol) / rate."""
     return np.log(2.0 / tolerance) / slow_rate_1_s
+
+
+def ceil_significant(x, digits=2):
+    """``x`` > 0 rounded up to ``digits`` significant digits (4.964 -> 5.0, 0.9056 -> 0.91)."""
+    x = float(x)
+    e = int(np.floor(np.log10(x))) - (digits - 1)
+    if e >= 0:
+        return float(np.ceil(x / 10.0**e - 1e-9) * 10.0**e)
+    return float(np.ceil(x * 10.0**-e - 1e-9) / 10.0**-e)  # / 10^|e|: 50 / 10 is 5.0 exactly
+
+
+def qrm_convergence_horizon_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, tolerance,
+                              n_time_scales):
+    """The fixed time after a QR_M release at which convergence is judged without a stop rule:
+    ``n_time_scales`` times the slowest mass's decay time to ``tolerance`` (``decay_time_s``
+    of the linearisation's slow rate), rounded up to two significant digits (a round time in
+    the reproduction table, never shorter).  In the muscle's own time scale, so every muscle
+    is judged after the same number of decay times (the rat's 3.6: 5.0 s; a mouse EDL's:
+    0.91 s)."""
+    _, slow, _ = qrm_rates_1_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg)
+    return ceil_significant(n_time_scales * np.max(decay_time_s(slow, tolerance)))
