@@ -278,3 +278,32 @@ def test_streams_per_muscle_and_dataset(muscle, geometry, default_rig, qrf_rec, 
     a = rig.seeded_rng(7, muscle.name, "qrf").standard_normal(8)
     b = rig.seeded_rng(7, muscle.name, "qrm").standard_normal(8)
     assert not np.array_equal(a, b)
+
+
+def test_extraction_reads_only_what_it_uses(qrm_rec, qrf_rec, filt, tmp_path):
+    """extract_hw reads a recording without y1_m and y2_m where it carries the chain's own
+    velocities (recording_columns_used): the points are those of the whole file; a recording
+    without v2_m_s (external data) keeps its positions."""
+    from qrmuscle.io.artefacts import parquet_columns
+
+    for kind, (table, _) in (("qrm", qrm_rec), ("qrf", qrf_rec)):
+        path = tmp_path / f"{kind}.parquet"
+        write_parquet(path, table, {"test": kind})
+        cols = extract_recordings.recording_columns_used(parquet_columns(path))
+        assert {"v2_m_s", "v1_m_s", "force_N"} <= set(cols)
+        assert not {"y1_m", "y2_m"} & set(cols)
+        whole, part = read_parquet(path), read_parquet(path, columns=cols)
+        if kind == "qrf":
+            a = extract_recordings.recordings_qrf_points(whole, 0.2, filt)
+            b = extract_recordings.recordings_qrf_points(part, 0.2, filt)
+        else:
+            a = extract_recordings.recordings_qrm_points(whole, filt, 0.05)
+            b = extract_recordings.recordings_qrm_points(part, filt, 0.05)
+            ka = extract_recordings.recordings_kappa_points(whole, filt, [0.5], 1e-4)
+            assert len(ka) > 0
+            pd.testing.assert_frame_equal(
+                extract_recordings.recordings_kappa_points(part, filt, [0.5], 1e-4), ka)
+        assert len(a) == 4
+        pd.testing.assert_frame_equal(a, b)
+    assert extract_recordings.recording_columns_used(["time_s", "y1_m", "y2_m", "force_N"]) == [
+        "time_s", "y1_m", "y2_m", "force_N"]

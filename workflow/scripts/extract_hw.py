@@ -4,8 +4,9 @@ from qrmuscle.io.warm import hand_over
 
 hand_over(globals())  # a warm local run: the server's fork runs this script (io/warm.py)
 
-from qrmuscle.io.artefacts import read_parquet, write_parquet
+from qrmuscle.io.artefacts import parquet_columns, read_parquet, write_parquet
 from qrmuscle.analysis.extract_recordings import (
+    recording_columns_used,
     recordings_kappa_points,
     recordings_qrf_points,
     recordings_qrm_points,
@@ -17,7 +18,8 @@ from qrmuscle.physics.theory import hyperbola_residual
 snakemake = snakemake_or_mock(globals(), "extract_hw_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
 params = snakemake.params
-rec = read_parquet(snakemake.input.recordings)
+path = snakemake.input.recordings
+rec = read_parquet(path, columns=recording_columns_used(parquet_columns(path)))
 m = snakemake.wildcards.muscle
 if params.kind == "qrf":
     pts = flag_points(recordings_qrf_points(rec, params.t_eval_s, params.extract,

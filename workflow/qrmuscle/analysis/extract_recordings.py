@@ -64,6 +64,14 @@ def run_signals(run, filt, where="run"):
     return out
 
 
+def recording_columns_used(columns):
+    """The columns of a recording the extraction reads: all, but the positions y1_m and y2_m
+    where the recording carries its chain's velocities (v2_m_s, and v1_m_s if any): then
+    ``run_signals`` and ``_runs_with_signals`` read those and never the positions."""
+    skip = {"y1_m", "y2_m"} if "v2_m_s" in columns else set()
+    return [c for c in columns if c not in skip]
+
+
 def recorded_qrf_point(sig, t_eval_s, where):
     """QR_F: filtered velocity and force at the sample nearest t_eval_s after release."""
     i = int(np.argmin(np.abs(sig["t"] - t_eval_s)))
@@ -170,9 +178,14 @@ def recorded_isometric_force_N(sig, window_s=ISOMETRIC_WINDOW_S):
     return float(np.mean(sig["F"][sel])) if np.any(sel) else float("nan")
 
 
-def _run_keys(run):
+# the columns whose value a run's points carry (its first row's): the load, the repeat, the
+# seed (emulated rig with several seeds)
+RUN_KEYS = ("F_ext_N", "mass_kg", "repeat", "seed")
+
+
+def _run_keys(first):
     """The run's seed (emulated rig with several seeds), carried into its points."""
-    return {"seed": int(run["seed"].iloc[0])} if "seed" in run else {}
+    return {"seed": int(first["seed"])} if "seed" in first else {}
 
 
 def _sorted_runs(recordings):
@@ -197,13 +210,15 @@ def _runs(recordings, where):
 
 
 def _runs_with_signals(recordings, filt, where):
-    """(run_id, run, where, signals) of every run.  Runs recorded on one common time grid (the
-    emulated rig, every seed and repeat) are filtered together, one Savitzky-Golay call per
-    signal over a (runs, samples) array (row by row the same filter as ``run_signals``);
-    others run by run."""
+    """(run_id, first, where, signals) of every run, ``first`` its first row's RUN_KEYS.  Runs
+    recorded on one common time grid (the emulated rig, every seed and repeat) are filtered
+    together, one Savitzky-Golay call per signal over a (runs, samples) array (row by row the
+    same filter as ``run_signals``); others run by run."""
     srt, starts, ends = _sorted_runs(recordings)
     rid = srt["run_id"].to_numpy()
-    runs = [(rid[a], srt.iloc[a:b], f"{where} run_id={rid[a]}") for a, b in zip(starts, ends)]
+    keys = {c: srt[c].to_numpy()[starts] for c in RUN_KEYS if c in srt}
+    runs = [(rid[a], {c: v[i] for c, v in keys.items()}, f"{where} run_id={rid[a]}")
+            for i, a in enumerate(starts)]
     n = int(ends[0] - starts[0]) if runs else 0
     same = bool(runs) and bool(np.all(ends - starts == n))
     if same:
@@ -212,8 +227,8 @@ def _runs_with_signals(recordings, filt, where):
         same = bool(np.array_equal(t_all, np.broadcast_to(t0, t_all.shape)))
     has_y1 = "y1_m" in recordings and bool(np.all(np.isfinite(recordings["y1_m"])))
     if not same or len(runs) < 2:
-        for run_id, run, w in runs:
-            yield run_id, run, w, run_signals(run, filt, w)
+        for (run_id, first, w), a, b in zip(runs, starts, ends):
+            yield run_id, first, w, run_signals(srt.iloc[a:b], filt, w)
         return
     dt = _sample_interval(t0, runs[0][2])
     wnd, p = filt["velocity_window_s"], filt["velocity_polyorder"]
@@ -228,44 +243,44 @@ def _runs_with_signals(recordings, filt, where):
     else:
         _, v2 = differentiate(stack("y2_m"), dt, wnd, p)
         v1 = differentiate(stack("y1_m"), dt, wnd, p)[1] if has_y1 else None
-    for i, (run_id, run, w) in enumerate(runs):
+    for i, (run_id, first, w) in enumerate(runs):
         sig = {"t": t0, "v2": v2[i], "F": F[i]}
         if v1 is not None:
             sig["v1"] = v1[i]
-        yield run_id, run, w, sig
+        yield run_id, first, w, sig
 
 
 def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
     """One point per recorded QR_F run: filtered v2 and F ``t_eval_s`` after release."""
     rows = []
-    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+    for run_id, first, w, sig in _runs_with_signals(recordings, filt, where):
         p = recorded_qrf_point(sig, t_eval_s, w)
         p["force_isometric_N"] = recorded_isometric_force_N(
             sig, filt.get("isometric_window_s", ISOMETRIC_WINDOW_S))
-        rows.append({"run_id": run_id, "F_ext_N": float(run["F_ext_N"].iloc[0]),
-                     "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
+        rows.append({"run_id": run_id, "F_ext_N": float(first["F_ext_N"]),
+                     "repeat": int(first["repeat"]), **_run_keys(first), **p})
     return pd.DataFrame(rows)
 
 
 def recordings_qrm_points(recordings, filt, convergence_window_s, where="QR_M"):
     """One row per recorded QR_M run: v_max, F there, maxima, convergence point."""
     rows = []
-    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+    for run_id, first, w, sig in _runs_with_signals(recordings, filt, where):
         p = recorded_qrm_point(sig, convergence_window_s, w, filt)
         p["force_isometric_N"] = recorded_isometric_force_N(
             sig, filt.get("isometric_window_s", ISOMETRIC_WINDOW_S))
-        rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
-                     "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **p})
+        rows.append({"run_id": run_id, "mass_kg": float(first["mass_kg"]),
+                     "repeat": int(first["repeat"]), **_run_keys(first), **p})
     return pd.DataFrame(rows)
 
 
 def recordings_kappa_points(recordings, filt, kappa_targets, min_speed_m_s, where="QR_M"):
     """kappa_v iso-points of every recorded QR_M run that has y1."""
     rows = []
-    for run_id, run, w, sig in _runs_with_signals(recordings, filt, where):
+    for run_id, first, w, sig in _runs_with_signals(recordings, filt, where):
         for r in recorded_kappa_points(sig, kappa_targets, min_speed_m_s):
-            rows.append({"run_id": run_id, "mass_kg": float(run["mass_kg"].iloc[0]),
-                         "repeat": int(run["repeat"].iloc[0]), **_run_keys(run), **r})
+            rows.append({"run_id": run_id, "mass_kg": float(first["mass_kg"]),
+                         "repeat": int(first["repeat"]), **_run_keys(first), **r})
     cols = ["run_id", "mass_kg", "repeat", *(["seed"] if "seed" in recordings else []),
             "kappa_target", "crossing", "time_s", "force_N", "velocity_m_s"]
     return pd.DataFrame(rows, columns=cols)

@@ -213,9 +213,14 @@ def write_parquet(path, columns, prov: dict) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def read_parquet(path):
-    """Read a Parquet artefact into a pandas DataFrame."""
-    return pq.read_table(path).to_pandas()
+def read_parquet(path, columns=None):
+    """Read a Parquet artefact (or only ``columns`` of it) into a pandas DataFrame."""
+    return pq.read_table(path, columns=columns).to_pandas()
+
+
+def parquet_columns(path) -> list:
+    """The column names of a Parquet file, from its footer (no data read)."""
+    return pq.read_schema(path).names
 
 
 def read_provenance(path) -> dict:
