@@ -97,13 +97,20 @@ def sha256_file(path) -> str:
 
 
 def package_versions(names=PACKAGES) -> dict:
-    out = {}
+    """{package: installed version or None}; looked up once per process (8 metadata reads,
+    10-30 ms, per artefact before), as the packages a process has imported cannot change."""
+    return dict(_package_versions(tuple(names)))
+
+
+@functools.lru_cache(maxsize=None)
+def _package_versions(names) -> tuple:
+    out = []
     for n in names:
         try:
-            out[n] = metadata.version(n)
+            out.append((n, metadata.version(n)))
         except metadata.PackageNotFoundError:
-            out[n] = None
-    return out
+            out.append((n, None))
+    return tuple(out)
 
 
 def _git(root, *args):

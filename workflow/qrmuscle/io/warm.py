@@ -82,7 +82,8 @@ TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
-                 "matplotlib.pyplot", "scipy.optimize", "scipy.stats", "lmfit")
+                 "matplotlib.pyplot", "scipy.optimize", "scipy.stats", "lmfit",
+                 "qrmuscle.io.artefacts:package_versions")
 # Library modules the server never imports: importing them changes process-wide state that a
 # job inherits (report.figures selects the Agg backend and sets matplotlib's rcParams, font.size
 # 9; the other two import it).  A job that needs them imports them in its child, as a cold job
