@@ -200,6 +200,9 @@ def _atomic_target(path):
     return path, Path(tmp)
 
 
+DICTIONARY_PAGE_BYTES = 1 << 16
+
+
 def write_parquet(path, columns, prov: dict) -> None:
     """Write {column: 1-D array} (or a DataFrame) to Parquet with provenance, atomically."""
     if hasattr(columns, "to_dict") and hasattr(columns, "columns"):
@@ -214,7 +217,12 @@ def write_parquet(path, columns, prov: dict) -> None:
     table = table.replace_schema_metadata({"provenance": canonical_json(prov)})
     path, tmp = _atomic_target(path)
     try:
-        pq.write_table(table, tmp, compression="zstd", use_dictionary=True)
+        # a column with more than 8192 distinct doubles (64 KiB of dictionary) falls back to
+        # plain encoding there, not at Arrow's 1 MiB: a recording's signals are nearly all
+        # distinct, their dictionaries cost time to build and to decode and saved nothing
+        # (the rig's 3.4 million QR_F rows: write 0.55 -> 0.45 s, 3 % larger)
+        pq.write_table(table, tmp, compression="zstd", use_dictionary=True,
+                       dictionary_pagesize_limit=DICTIONARY_PAGE_BYTES)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

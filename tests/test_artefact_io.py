@@ -1,0 +1,41 @@
+"""Artefact I/O (qrmuscle.io.artefacts): the package versions in every provenance document, the
+Parquet encoding of the columns."""
+
+from importlib import metadata
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from qrmuscle.io import artefacts
+
+
+def test_package_versions_are_the_installed_ones_and_a_fresh_dict():
+    """Looked up once per process, returned as a new dict each call (a caller that edits its
+    provenance document cannot change the next one's)."""
+    a = artefacts.package_versions()
+    assert set(a) == set(artefacts.PACKAGES)
+    for name, version in a.items():
+        assert version == metadata.version(name)
+    a["numpy"] = "edited"
+    assert artefacts.package_versions()["numpy"] == metadata.version("numpy")
+    assert artefacts.package_versions(("no-such-package-qrm",)) == {"no-such-package-qrm": None}
+
+
+def test_parquet_dictionary_only_where_it_pays(tmp_path):
+    """A column with few distinct values is dictionary encoded; one of 200 000 distinct doubles
+    falls back to plain encoding once its dictionary page reaches DICTIONARY_PAGE_BYTES (not at
+    Arrow's 1 MiB); both read back bit for bit."""
+    rng = np.random.default_rng(1)
+    n = 200_000
+    cols = {"run_id": np.repeat(np.arange(50), n // 50), "signal": rng.standard_normal(n)}
+    path = tmp_path / "t.parquet"
+    artefacts.write_parquet(path, cols, {"test": True})
+    back = artefacts.read_parquet(path)
+    for c, v in cols.items():
+        np.testing.assert_array_equal(back[c].to_numpy(), v)
+    meta = pq.ParquetFile(path).metadata.row_group(0)
+    run_id, signal = meta.column(0), meta.column(1)
+    assert run_id.has_dictionary_page and run_id.total_compressed_size < 2000
+    dict_bytes = signal.data_page_offset - signal.dictionary_page_offset
+    assert 0 < dict_bytes <= artefacts.DICTIONARY_PAGE_BYTES + 1024
+    assert "PLAIN" in signal.encodings
