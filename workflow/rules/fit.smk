@@ -64,6 +64,7 @@ rule reproduction:
         "results/logs/{muscle}/reproduction.log",
     benchmark:
         "results/benchmarks/rules/reproduction/{muscle}.tsv"
+    priority: 1  # once its inputs exist, beside the figure jobs: not a serial tail before the manifest
     conda:
         ENV
     params:

@@ -32,6 +32,7 @@ rule report_tables:
         "results/logs/{muscle}/report_tables.log",
     benchmark:
         "results/benchmarks/rules/report_tables/{muscle}.tsv"
+    priority: 1  # once its inputs exist, beside the figure jobs: not a serial tail before the manifest
     conda:
         ENV
     script:
