@@ -39,3 +39,19 @@ def test_parquet_dictionary_only_where_it_pays(tmp_path):
     dict_bytes = signal.data_page_offset - signal.dictionary_page_offset
     assert 0 < dict_bytes <= artefacts.DICTIONARY_PAGE_BYTES + 1024
     assert "PLAIN" in signal.encodings
+
+
+def test_parquet_refuses_infinite_values_and_keeps_nan(tmp_path):
+    """NaN is a missing value and is written; +-inf in a real or complex column is refused
+    with the path and the column named, and nothing is left behind."""
+    import pytest
+
+    ok = tmp_path / "ok.parquet"
+    artefacts.write_parquet(ok, {"x": np.array([1.0, np.nan, 3.0])}, {"test": True})
+    assert np.isnan(artefacts.read_parquet(ok)["x"][1])
+    for bad in (np.array([1.0, -np.inf]), np.array([1.0, np.nan, np.inf], dtype=np.float32),
+                np.array([1 + 1j, complex(np.inf, 0.0)])):
+        path = tmp_path / "bad.parquet"
+        with pytest.raises(ValueError, match=r"bad\.parquet: column x has infinite values"):
+            artefacts.write_parquet(path, {"x": bad}, {"test": True})
+        assert not path.exists() and not list(tmp_path.glob(".bad*"))

@@ -210,7 +210,10 @@ def write_parquet(path, columns, prov: dict) -> None:
     arrays = {}
     for name, values in columns.items():
         arr = np.asarray(values)
-        if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr[~np.isnan(arr)])):
+        # NaN is allowed (a missing value), +-inf is not: np.isinf tests just that for real
+        # floats, without the masked copy (10 ms per million-row column)
+        if (arr.dtype.kind == "f" and np.isinf(arr).any()) or (
+                arr.dtype.kind == "c" and not np.all(np.isfinite(arr[~np.isnan(arr)]))):
             raise ValueError(f"{path}: column {name} has infinite values")
         arrays[name] = pa.array(arr.tolist() if arr.dtype.kind in "OU" else arr)
     table = pa.table(arrays)
