@@ -260,6 +260,11 @@ def read_provenance(path) -> dict:
     return json.loads(meta[b"provenance"])
 
 
+# zlib level of the PNGs: 3 instead of Pillow's 6 encodes a figure in 55-60 % of the time
+# (Fig. 10: 0.12 -> 0.07 s) for files about 5 % larger; the pixels are the same
+PNG_COMPRESS_LEVEL = 3
+
+
 def write_png(fig, path, prov: dict, dpi=150) -> None:
     """Save a matplotlib figure as PNG with provenance in a text chunk, atomically.
 
@@ -283,6 +288,7 @@ def write_png(fig, path, prov: dict, dpi=150) -> None:
             format="png",
             dpi=dpi,
             metadata={"Software": None, "provenance": canonical_json(prov)},
+            pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL},
         )
         os.replace(tmp, path)
     finally:
