@@ -70,6 +70,37 @@ def test_unconverged_manifold_point_is_a_flagged_row():
     assert full["converged"].all()
 
 
+def test_peak_states_is_the_per_lane_slowest_minimum():
+    """manifold.peak_states (vectorised) against its definition, lane by lane: the most
+    negative of the lane's velocity minima (EVENT_VMAX; of equal ones the first in event
+    order), where it is not slower than the end state; else the end state ("asymptotic").
+    Random event tables with ties, lanes without events and other event kinds."""
+    from types import SimpleNamespace
+
+    from qrmuscle.protocols.quick_release import EVENT_VMAX
+    from qrmuscle.studies.manifold import peak_states
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n, ne = int(rng.integers(1, 8)), int(rng.integers(0, 20))
+        res = SimpleNamespace(
+            mass_kg=np.ones(n), state_end=rng.integers(-3, 3, (n, 3)).astype(float),
+            t_end_s=rng.random(n), event_mass_index=rng.integers(0, n, ne),
+            event_kind=rng.integers(0, 3, ne), event_t=rng.random(ne),
+            event_y=rng.integers(-3, 3, (ne, 3)) + 0.5 * rng.integers(0, 2, (ne, 3)))
+        states, t, kind, n_min = peak_states(res)
+        for i in range(n):
+            sel = (res.event_mass_index == i) & (res.event_kind == EVENT_VMAX)
+            assert n_min[i] == sel.sum()
+            j = np.flatnonzero(sel)[np.argmin(res.event_y[sel, 2])] if sel.any() else None
+            if j is not None and res.event_y[j, 2] <= res.state_end[i, 2]:
+                want = (res.event_y[j], res.event_t[j], "interior")
+            else:
+                want = (res.state_end[i], res.t_end_s[i], "asymptotic")
+            np.testing.assert_array_equal(states[i], want[0])
+            assert t[i] == want[1] and kind[i] == want[2]
+
+
 def test_zero_extra_load_is_the_papers_qrm():
     """F_load = 0 reproduces QR_M exactly (the generalisation is additive)."""
     m = np.array([0.1, 0.6])

@@ -61,16 +61,18 @@ def peak_states(res):
     states = res.state_end.copy()
     t_s = res.t_end_s.copy()
     kind = np.full(n, "asymptotic", dtype=object)
-    n_min = np.zeros(n, dtype=np.int64)
-    for i in range(n):
-        sel = (res.event_mass_index == i) & (res.event_kind == EVENT_VMAX)
-        n_min[i] = int(sel.sum())
-        if not sel.any():
-            continue
-        ys, ts = res.event_y[sel], res.event_t[sel]
-        j = int(np.argmin(ys[:, 2]))
-        if ys[j, 2] <= res.state_end[i, 2]:
-            states[i], t_s[i], kind[i] = ys[j], ts[j], "interior"
+    sel = np.flatnonzero(res.event_kind == EVENT_VMAX)
+    lane = np.asarray(res.event_mass_index)[sel]
+    n_min = np.bincount(lane, minlength=n).astype(np.int64)
+    if sel.size:
+        # per lane its slowest minimum: sorted by lane, then v2 (a stable sort, so of equal
+        # minima the first in event order, as np.argmin per lane would take)
+        order = sel[np.lexsort((res.event_y[sel, 2], lane))]
+        first = order[np.r_[True, np.diff(res.event_mass_index[order]) != 0]]
+        i = res.event_mass_index[first]
+        inner = res.event_y[first, 2] <= res.state_end[i, 2]
+        i, first = i[inner], first[inner]
+        states[i], t_s[i], kind[i] = res.event_y[first], res.event_t[first], "interior"
     return states, t_s, kind, n_min
 
 
