@@ -240,7 +240,7 @@ def test_stop_at_the_first_peak_finds_the_same_v_max(name):
     t_max = idf.qrm_horizon_s(base, masses, 0.2, 1.0)
     args = (idf.muscle_sets(base, thetas, masses.size), Geometry(), Solver(),
             np.tile(masses, len(thetas)), 3.0, t_max, [])
-    kw = dict(convergence_tol=1e-9, t_max_s=t_max, dt_pre_s=3.0)
+    kw = {"convergence_tol": 1e-9, "t_max_s": t_max, "dt_pre_s": 3.0}
     full = simulate_qrm(*args, **kw)
     first = simulate_qrm(*args, **kw, stop_at_peak=True)
     s_full, t_full, kind, n_min = idf.peak_states(full)

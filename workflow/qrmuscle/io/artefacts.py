@@ -102,7 +102,7 @@ def package_versions(names=PACKAGES) -> dict:
     return dict(_package_versions(tuple(names)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _package_versions(names) -> tuple:
     out = []
     for n in names:
