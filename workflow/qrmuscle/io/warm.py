@@ -45,19 +45,20 @@ Only the standard library is imported here: the client must stay light.
 
 from __future__ import annotations
 
-import atexit
 import json
 import os
 import resource
-import selectors
-import signal
 import socket
 import struct
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+# A client (the process Snakemake starts for a job) imports only the modules above; those of
+# the server and of start_server are imported in the functions that use them (5 ms less per job)
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (6 ms)
+if TYPE_CHECKING:
+    import subprocess
 
 SOCKET_VAR = "QRMUSCLE_WARM_SOCKET"  # the server's socket, set for the jobs by start_server
 JOBS_VAR = "QRMUSCLE_WARM_JOBS"  # the accounting file (jobs.tsv)
@@ -259,6 +260,8 @@ def _own_cpu_s() -> float:
 
 def _account_cold(rule: str, wildcards: str, t0: float) -> None:
     """A job run in its own process: its whole CPU, written when it exits."""
+    import atexit
+
     atexit.register(lambda: _append(JOBS_VAR, "cold", rule, wildcards, _own_cpu_s(), 0.0,
                                     time.monotonic() - t0))
 
@@ -325,6 +328,8 @@ def usable() -> str | None:
 
 def server_env(environ=None) -> dict:
     """The environment of the server: that of a one-thread job of Snakemake's shell."""
+    import tempfile
+
     env = dict(os.environ if environ is None else environ)
     for k in THREAD_VARS:
         env[k] = "1"
@@ -353,6 +358,9 @@ def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | 
     ``PS2`` (an activated venv exports ``PS1``) and resets ``PS4`` and ``IFS``.  Returns the
     server's process (None when ``usable()`` says no).  Does not wait for it: a job that starts
     before it listens waits for it (``START_WAIT_S`` at most, and only while it lives)."""
+    import subprocess
+    import tempfile
+
     if usable():
         return None
     state = Path(state_dir)
@@ -402,6 +410,8 @@ def _restore_pythonpath() -> None:
 def stop_server(proc: subprocess.Popen | None, timeout_s: float = 30.0) -> None:
     """Stop the server (it kills any child still running) and wait for it, so that its CPU is
     counted in Snakemake's own (RUSAGE_CHILDREN)."""
+    import subprocess
+
     for var in (SOCKET_VAR, JOBS_VAR, RUN_VAR):
         os.environ.pop(var, None)
     _restore_pythonpath()
@@ -486,6 +496,9 @@ def preload_later():
 def serve(sock_path: str, parent_pid: int) -> None:
     """Import, listen on ``sock_path``, fork a child per request until SIGTERM or until the
     parent process (Snakemake) is gone."""
+    import selectors
+    import signal
+
     t0 = time.monotonic()
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(True))
@@ -588,6 +601,8 @@ def _reap(children: dict, sel) -> None:
 
 
 def _accept(listener, sel, children, env, package_dir, signature) -> None:
+    import selectors
+
     conn, _ = listener.accept()
     conn.settimeout(10.0)
     fds = []
@@ -644,6 +659,9 @@ def _accept(listener, sel, children, env, package_dir, signature) -> None:
 
 
 def _run_child(req, fds, conn, listener, sel) -> None:
+    import signal
+    import tempfile
+
     global _IN_CHILD
     code = 1
     try:
