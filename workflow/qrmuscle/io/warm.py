@@ -55,7 +55,7 @@ import time
 from pathlib import Path
 
 # A client (the process Snakemake starts for a job) imports only the modules above; those of
-# the server and of start_server are imported in the functions that use them (5 ms less per job)
+# the server and of start_server are imported in the functions that use them (9 ms less per job)
 TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (6 ms)
 if TYPE_CHECKING:
     import subprocess
