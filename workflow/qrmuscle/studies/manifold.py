@@ -21,6 +21,7 @@ import pandas as pd
 
 from ..physics import model
 from ..protocols.quick_release import EVENT_VMAX, simulate_qrm
+from .sweep import first_per_lane_min
 from ..physics.theory import G_M_S2, hyperbola_residual
 
 
@@ -64,15 +65,13 @@ def peak_states(res):
     sel = np.flatnonzero(res.event_kind == EVENT_VMAX)
     lane = np.asarray(res.event_mass_index)[sel]
     n_min = np.bincount(lane, minlength=n).astype(np.int64)
-    if sel.size:
-        # per lane its slowest minimum: sorted by lane, then v2 (a stable sort, so of equal
-        # minima the first in event order, as np.argmin per lane would take)
-        order = sel[np.lexsort((res.event_y[sel, 2], lane))]
-        first = order[np.r_[True, np.diff(res.event_mass_index[order]) != 0]]
-        i = res.event_mass_index[first]
-        inner = res.event_y[first, 2] <= res.state_end[i, 2]
-        i, first = i[inner], first[inner]
-        states[i], t_s[i], kind[i] = res.event_y[first], res.event_t[first], "interior"
+    # per lane its most negative minimum (of equal ones the first in event order)
+    j = first_per_lane_min(lane, res.event_y[sel, 2], n)
+    i = np.flatnonzero(j >= 0)
+    k = sel[j[i]]
+    inner = res.event_y[k, 2] <= res.state_end[i, 2]
+    i, k = i[inner], k[inner]
+    states[i], t_s[i], kind[i] = res.event_y[k], res.event_t[k], "interior"
     return states, t_s, kind, n_min
 
 
