@@ -6,8 +6,8 @@ matplotlib, lmfit (scipy.stats) and numba before it cost it 0.3-1.1 s of CPU, 30
 default run (docs/performance.md, "Warm start").  Here the Snakefile's ``onstart`` starts one
 server (``start_server``) for a local, non-dry run.  It imports what every job imports
 (``PRELOAD``: NumPy, pandas, pyarrow), listens on a Unix socket in a private directory, and
-imports the rest (``PRELOAD_LATER``: numba, the library, matplotlib, lmfit) one module at a time
-whenever no request is waiting.  Each script's first statement,
+imports the rest (``PRELOAD_LATER``: numba, the library, matplotlib, lmfit), one module at a
+time; a job that arrives meanwhile is forked when they are all loaded.  Each script's first statement,
 ``hand_over(globals())``, connects and passes the job (its script file, working directory,
 environment, ``sys.argv``/``sys.path`` and its stdin/stdout/stderr descriptors).  The server
 forks a child per job, and the child runs the script, whole, as ``__main__``.  The client, the
@@ -75,11 +75,13 @@ THREAD_VARS = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "M
 # ... and these to the job's tmpdir resource (by default the system's temporary directory).
 TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 # What the jobs import.  First what every job needs (before the server listens), then, one import
-# at a time whenever no request waits, the rest in the order a run's jobs need it: numba and the
-# rig's compiled kernel (the emulations follow the first job; a job forked before the kernel is
-# ready compiles it itself), the library's modules floor by floor (but NOT_PRELOADED, below),
-# matplotlib, the fits' libraries.  A job forked before one of them is loaded imports it
-# itself, as a cold job would.
+# at a time after it listens, the rest in the order a run's jobs need it: numba and the rig's
+# compiled kernel (the emulations follow the first job), the library's modules floor by floor
+# (but NOT_PRELOADED, below), matplotlib, the fits' libraries.  A job that arrives meanwhile is
+# forked only when all of them are loaded (about 3 s after the server starts, longer in a fresh
+# clone, where the kernel is compiled): forked earlier, it imported what it lacked itself, the
+# server too, and that second copy cost an extra muscle's jobs 0.7-1 s of CPU (beyond_design
+# and beyond_manifold, which start first, loaded the kernel and the library again).
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
@@ -523,7 +525,7 @@ def serve(sock_path: str, parent_pid: int) -> None:
     try:
         while not stopping and os.getppid() == parent_pid:
             events = sel.select(timeout=0 if later else 0.05)
-            if not events and later:  # nothing to serve: the next heavy import
+            if later:  # the next heavy import; a waiting job waits for all of them (FORK_WHEN)
                 later.pop(0)()
                 if not later:
                     print(f"everything imported after {time.monotonic() - t0:.2f} s "
