@@ -195,11 +195,13 @@ def test_fig9_says_not_converged_and_draws_no_estimate(exact_observations):
     assert not table[table["data"] == "sim_qrm"]["converged"].any()
     assert table[table["data"] == "sim_both"]["trusted"].all()
     fig = fig9_identifiability(table)
-    labels = [h.get_label() for ax in fig.axes for h in ax.get_legend().legend_handles]
-    for ax in fig.axes:  # every panel says it in words, with the reason
-        text = " ".join(t.get_text() for t in ax.texts)
-        assert "sim: QR$_M$: not converged (stopped after 2 batched calls" in text, text
-    assert labels.count("sim: QR$_M$: not converged") == 3
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert len(legends) == 1  # one legend per row of panels (one row: simulated data)
+    labels = [t.get_text() for lg in legends for t in lg.get_texts()]
+    # the row's notes say it in words, with the reason, once (not once per panel)
+    text = "\n".join(t.get_text() for ax in fig.axes for t in ax.texts)
+    assert text.count("sim: QR$_M$: not converged (stopped after 2 batched calls") == 1, text
+    assert labels.count("sim: QR$_M$: not converged") == 1
     drawn = [p for ax in fig.axes for p in ax.patches if isinstance(p, Ellipse)]
     assert len(drawn) == 3  # sim_both's three pairs only
     assert not any("QR$_M$ (" in lab for lab in labels)  # no estimate of the flagged fit

@@ -64,7 +64,7 @@ def _ellipse(ax, mean, cov, n_sigma=2.0, **kw):
     vals = np.clip(vals, 0.0, None)
     angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
     w, h = 2 * n_sigma * np.sqrt(vals[1]), 2 * n_sigma * np.sqrt(vals[0])
-    ax.add_patch(Ellipse(mean, w, h, angle=angle, fill=False, **kw))
+    return ax.add_patch(Ellipse(mean, w, h, angle=angle, fill=False, **kw))
 
 
 PAIRS = (("D_PDE_max_N_s_m", "R_PDE"), ("D_PDE_max_N_s_m", "k_SE_N_m"),
@@ -76,18 +76,50 @@ OFF_SCALE = 3.0  # a 2-sigma half-width above this (relative) is "not determined
 VIEW = (-1.0, 4.0)
 
 
+def fixed_grid(nrows, ncols, ax_w_in, ax_h_in, left_in, right_in, bottom_in, top_in,
+               wgap_in, hgap_in):
+    """``figsize`` and ``gridspec_kw`` of an nrows x ncols grid of axes of a fixed size with
+    fixed margins and gaps (inches).  Margins fixed in advance instead of ``tight_layout``: that
+    measures every tick label by drawing the figure once more before the real draw, 0.3-0.6 s
+    per figure of this module (cProfile, 2026-12-24); the margins here hold tick labels of up
+    to 6 characters beside each axes, which the relative (Fig. 9) and fitted (Fig. 10) values
+    stay within."""
+    w = left_in + ncols * ax_w_in + (ncols - 1) * wgap_in + right_in
+    h = bottom_in + nrows * ax_h_in + (nrows - 1) * hgap_in + top_in
+    return (w, h), {"left": left_in / w, "right": 1 - right_in / w, "bottom": bottom_in / h,
+                    "top": 1 - top_in / h, "wspace": wgap_in / ax_w_in,
+                    "hspace": hgap_in / ax_h_in}
+
+
+def _legend_outside(ax, handles_labels, notes):
+    """One legend for a row of panels, right of its last panel (``handles_labels``: (handle,
+    label) in order, duplicates dropped), and below it the row's notes (what is not drawn)."""
+    seen = {}
+    for h, lab in handles_labels:
+        seen.setdefault(lab, h)
+    ax.legend(list(seen.values()), list(seen), loc="upper left", bbox_to_anchor=(1.05, 1.0),
+              fontsize=7, borderaxespad=0.0)
+    if notes:
+        ax.text(1.05, 0.0, "\n".join(dict.fromkeys(notes)), transform=ax.transAxes,
+                fontsize=6.5, va="bottom", ha="left")
+
+
 def fig9_identifiability(table):
     """Fig. 9: 2-sigma confidence ellipses of the fitted parameters (relative to the true
     values) for each experiment; a parameter an experiment cannot see is drawn as a band
     spanning the whole axis; a fit that did not converge is named "not converged" (no
     estimate drawn), one that converged but is not trusted (``fit.fit_quality``: at a bound,
-    R^2) says why in its label.  Top: simulated data; bottom: emulated hardware."""
+    R^2) says why in its label.  Top: simulated data; bottom: emulated hardware.  Each row
+    has one legend and, below it, its notes (the fits that did not converge, the regions off
+    scale), right of its panels."""
     sources = [s for s in ("sim", "hw") if any(table["data"].str.startswith(s + "_"))]
-    fig, axes = plt.subplots(len(sources), 3, figsize=(11, 3.6 * len(sources)), squeeze=False)
+    figsize, grid = fixed_grid(len(sources), 3, 3.0, 2.9, 0.75, 4.7, 0.55, 0.55, 0.75, 0.65)
+    fig, axes = plt.subplots(len(sources), 3, figsize=figsize, squeeze=False, gridspec_kw=grid)
     for row, src in enumerate(sources):
+        entries, notes = [], []
         for col, (a, b) in enumerate(PAIRS):
             ax = axes[row, col]
-            notes = []
+            pair = f"{LABELS[a].split(' /')[0]} vs {LABELS[b].split(' /')[0]}"
             for exp, colour in COLOURS.items():
                 t = table[table["data"] == f"{src}_{exp}"].set_index("parameter")
                 if t.empty:
@@ -100,39 +132,39 @@ def fig9_identifiability(table):
                 if "converged" in t.columns and not bool(t["converged"].all()):
                     # a flagged row: no estimate, no region, the figure says so
                     notes.append(f"{lab}: not converged ({t['reason'].iloc[0]})")
-                    ax.plot([], [], "x", color=colour, label=f"{lab}: not converged")
+                    (h,) = ax.plot([], [], "x", color=colour)
+                    entries.append((h, f"{lab}: not converged"))
                     continue
                 if "trusted" in t.columns and not bool(t["trusted"].all()):
                     lab = f"{lab} (not trusted: {t['trust_reason'].iloc[0]})"
                 half = (2 * sa if np.isfinite(sa) else np.inf, 2 * sb if np.isfinite(sb) else np.inf)
                 if np.isfinite(xa) and np.isfinite(xb) and max(half) > OFF_SCALE:
-                    notes.append(f"{lab}: 2$\\sigma$ = $\\pm${half[0]:.2g}, $\\pm${half[1]:.2g} (off scale)")
-                    ax.plot(np.clip(xa, *VIEW), np.clip(xb, *VIEW), "^", color=colour, ms=5,
-                            label=f"{lab} (estimate, region off scale)")
+                    notes.append(f"{pair}: {lab}: 2$\\sigma$ = $\\pm${half[0]:.2g}, "
+                                 f"$\\pm${half[1]:.2g} (off scale)")
+                    (h,) = ax.plot(np.clip(xa, *VIEW), np.clip(xb, *VIEW), "^", color=colour,
+                                   ms=5)
+                    entries.append((h, f"{lab} (estimate, region off scale)"))
                     continue
                 if np.isfinite(xa) and np.isfinite(xb) and np.isfinite(sa) and np.isfinite(sb):
                     c = ra[f"corr_{b}"]
                     c = 0.0 if not np.isfinite(c) else c
                     cov = np.array([[sa**2, c * sa * sb], [c * sa * sb, sb**2]])
-                    _ellipse(ax, (xa, xb), cov, color=colour, lw=1.6, label=lab)
+                    entries.append((_ellipse(ax, (xa, xb), cov, color=colour, lw=1.6), lab))
                     ax.plot(xa, xb, "o", color=colour, ms=3)
                 elif np.isfinite(xa) and np.isfinite(sa):  # b not determined: vertical band
-                    ax.axvspan(xa - 2 * sa, xa + 2 * sa, color=colour, alpha=0.15,
-                               label=f"{lab} ({LABELS[b].split(' /')[0]} not determined)")
+                    h = ax.axvspan(xa - 2 * sa, xa + 2 * sa, color=colour, alpha=0.15)
+                    entries.append((h, f"{lab} ({LABELS[b].split(' /')[0]} not determined)"))
                 elif np.isfinite(xb) and np.isfinite(sb):
-                    ax.axhspan(xb - 2 * sb, xb + 2 * sb, color=colour, alpha=0.15,
-                               label=f"{lab} ({LABELS[a].split(' /')[0]} not determined)")
-            ax.plot(1.0, 1.0, "k+", ms=10, mew=1.5, label="true value")
-            if notes:
-                ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=6,
-                        va="bottom")
+                    h = ax.axhspan(xb - 2 * sb, xb + 2 * sb, color=colour, alpha=0.15)
+                    entries.append((h, f"{lab} ({LABELS[a].split(' /')[0]} not determined)"))
+            (h,) = ax.plot(1.0, 1.0, "k+", ms=10, mew=1.5)
+            entries.append((h, "true value"))
             ax.set_xlabel(LABELS[a])
             ax.set_ylabel(LABELS[b])
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=6, loc="best")
+        _legend_outside(axes[row, -1], entries, notes)
     fig.suptitle("Fig. 9  What quick releases determine: 2-sigma confidence regions "
                  "(simulation-in-the-loop fits)")
-    fig.tight_layout()
     return fig
 
 
@@ -140,8 +172,8 @@ def fig10_design(table, D_nominal, R_nominal):
     """Fig. 10: fitted D and R of the emulated rig's QR_F and QR_M against each design factor,
     with the nominal values; one column per factor."""
     factors = list(dict.fromkeys(table["factor"]))
-    fig, axes = plt.subplots(3, len(factors), figsize=(2.6 * len(factors) + 1, 7.5),
-                             squeeze=False)
+    figsize, grid = fixed_grid(3, len(factors), 2.15, 1.85, 0.7, 0.15, 0.55, 0.75, 0.55, 0.5)
+    fig, axes = plt.subplots(3, len(factors), figsize=figsize, squeeze=False, gridspec_kw=grid)
     styles = {"hw_qrf": ("o-", "#1f77b4", "QR$_F$ fit"), "hw_qrm": ("s--", "#d62728",
                                                                    "QR$_M$ fit")}
     for j, f in enumerate(factors):
@@ -168,5 +200,4 @@ def fig10_design(table, D_nominal, R_nominal):
     axes[2, 0].set_ylabel(r"$R^2$")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Fig. 10  Design study: emulated rig's Eq. 7 fits (kappa_v = 0) vs build choices")
-    fig.tight_layout()
     return fig
