@@ -7,13 +7,22 @@ hand_over(globals())  # a warm local run: the server's fork runs this script (io
 
 import matplotlib.pyplot as plt
 
+from qrmuscle.analysis.extract_recordings import recording_columns_used
 from qrmuscle.report import figures
-from qrmuscle.io.artefacts import read_parquet, write_png
+from qrmuscle.io.artefacts import parquet_columns, read_parquet, write_png
 from qrmuscle.io.smk import prov, setup, snakemake_or_mock
+
+
+def read_input(name, path):
+    """An input table; of Fig. 5's recordings only the columns the extraction reads."""
+    if name == "recordings":
+        return read_parquet(path, columns=recording_columns_used(parquet_columns(path)))
+    return read_parquet(path)
+
 
 snakemake = snakemake_or_mock(globals(), "fig3_qrf", muscle="rat_gastrocnemius")
 log = setup(snakemake)
-inputs = {k: read_parquet(v) for k, v in snakemake.input.items()}
+inputs = {k: read_input(k, v) for k, v in snakemake.input.items()}
 fig = figures.draw(snakemake.params.figure, inputs, snakemake.params)
 write_png(fig, snakemake.output.png, prov(snakemake, "figure"))
 plt.close(fig)
