@@ -15,24 +15,43 @@ from ..numerics.filters import find_peaks_height_prominence, savgol_filter_inter
 from .extract_common import PEAK_MINIMUM, PEAK_OVERDAMPED, ExtractionError
 
 
+def _savgol_window(n_samples, dt_s, window_s, polyorder):
+    """The filter's window in samples: ``window_s`` rounded to an odd number, at least
+    polyorder + 2."""
+    n = int(round(window_s / dt_s)) | 1
+    n = max(n, polyorder + 2 + (polyorder + 2) % 2 - 1)
+    if n % 2 == 0:
+        n += 1
+    if n_samples < n:
+        raise ExtractionError(f"recording of {n_samples} samples is shorter than the filter ({n})")
+    return n
+
+
+def smooth(x, dt_s, window_s, polyorder):
+    """The Savitzky-Golay smoothed signal of ``differentiate`` (its first value), alone."""
+    x = np.asarray(x, dtype=float)
+    return savgol_filter_interp(x, _savgol_window(x.shape[-1], dt_s, window_s, polyorder),
+                                polyorder, deriv=0)
+
+
+def derivative(x, dt_s, window_s, polyorder):
+    """The Savitzky-Golay time derivative of ``differentiate`` (its second value), alone."""
+    x = np.asarray(x, dtype=float)
+    return savgol_filter_interp(x, _savgol_window(x.shape[-1], dt_s, window_s, polyorder),
+                                polyorder, deriv=1, delta=dt_s)
+
+
 def differentiate(x, dt_s, window_s, polyorder):
     """Smoothed signal and its time derivative by a Savitzky-Golay filter.
 
     A least-squares polynomial of order ``polyorder`` over a centred window of ``window_s``
     (rounded to an odd number of samples, at least polyorder + 2): zero phase, so peaks are not
     shifted in time; it removes the encoders' quantisation steps (5 um / 1 ms = 5 mm/s).
-    scipy.signal's savgol_filter (mode "interp") to the bit, from numerics.filters.
+    scipy.signal's savgol_filter (mode "interp") to the bit, from numerics.filters.  Where only
+    one of the two is used, ``smooth`` or ``derivative`` computes it alone (each is one pass of
+    the filter over the recording).
     """
-    n = int(round(window_s / dt_s)) | 1
-    n = max(n, polyorder + 2 + (polyorder + 2) % 2 - 1)
-    if n % 2 == 0:
-        n += 1
-    x = np.asarray(x, dtype=float)
-    if x.shape[-1] < n:
-        raise ExtractionError(f"recording of {x.shape[-1]} samples is shorter than the filter ({n})")
-    smooth = savgol_filter_interp(x, n, polyorder, deriv=0)
-    deriv = savgol_filter_interp(x, n, polyorder, deriv=1, delta=dt_s)
-    return smooth, deriv
+    return smooth(x, dt_s, window_s, polyorder), derivative(x, dt_s, window_s, polyorder)
 
 
 def _sample_interval(t, where):
@@ -51,16 +70,16 @@ def run_signals(run, filt, where="run"):
     t = run["time_s"].to_numpy(dtype=float)
     dt = _sample_interval(t, where)
     w, p = filt["velocity_window_s"], filt["velocity_polyorder"]
-    F, _ = differentiate(run["force_N"].to_numpy(dtype=float), dt, w, p)
+    F = smooth(run["force_N"].to_numpy(dtype=float), dt, w, p)
     if "v2_m_s" in run:  # velocities the recording chain made (the rig's recording_velocity_*)
         out = {"t": t, "v2": run["v2_m_s"].to_numpy(dtype=float), "F": F}
         if "v1_m_s" in run:
             out["v1"] = run["v1_m_s"].to_numpy(dtype=float)
         return out
-    _, v2 = differentiate(run["y2_m"].to_numpy(dtype=float), dt, w, p)
+    v2 = derivative(run["y2_m"].to_numpy(dtype=float), dt, w, p)
     out = {"t": t, "v2": v2, "F": F}
     if "y1_m" in run and np.all(np.isfinite(run["y1_m"].to_numpy(dtype=float))):
-        _, out["v1"] = differentiate(run["y1_m"].to_numpy(dtype=float), dt, w, p)
+        out["v1"] = derivative(run["y1_m"].to_numpy(dtype=float), dt, w, p)
     return out
 
 
@@ -236,13 +255,13 @@ def _runs_with_signals(recordings, filt, where):
     def stack(col):  # (runs, samples): row i is run i's column in time order
         return srt[col].to_numpy(dtype=float).reshape(len(runs), n)
 
-    F, _ = differentiate(stack("force_N"), dt, wnd, p)
+    F = smooth(stack("force_N"), dt, wnd, p)
     if "v2_m_s" in recordings:  # the recording chain's own velocities (see run_signals)
         v2 = stack("v2_m_s")
         v1 = stack("v1_m_s") if "v1_m_s" in recordings else None
     else:
-        _, v2 = differentiate(stack("y2_m"), dt, wnd, p)
-        v1 = differentiate(stack("y1_m"), dt, wnd, p)[1] if has_y1 else None
+        v2 = derivative(stack("y2_m"), dt, wnd, p)
+        v1 = derivative(stack("y1_m"), dt, wnd, p) if has_y1 else None
     for i, (run_id, first, w) in enumerate(runs):
         sig = {"t": t0, "v2": v2[i], "F": F[i]}
         if v1 is not None:

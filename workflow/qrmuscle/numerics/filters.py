@@ -169,15 +169,21 @@ def _correlate_interior(x, w):
         symmetric = 1
     elif all(abs(w[h + j] + w[h - j]) <= DBL_EPSILON for j in range(1, h + 1)):
         symmetric = -1
+    # one scratch array for every term (the same operations as out += (a + b) * w, without a
+    # fresh temporary per term: a recording's (runs, samples) array is tens of MB)
     if symmetric:
         out = at(0) * w[h]
+        tmp = np.empty_like(out)
         for j in range(-h, 0):
-            pair = at(j) + at(-j) if symmetric > 0 else at(j) - at(-j)
-            out += pair * w[h + j]
+            (np.add if symmetric > 0 else np.subtract)(at(j), at(-j), out=tmp)
+            tmp *= w[h + j]
+            out += tmp
     else:
         out = at(h) * w[2 * h]
+        tmp = np.empty_like(out)
         for j in range(-h, h):
-            out += at(j) * w[h + j]
+            np.multiply(at(j), w[h + j], out=tmp)
+            out += tmp
     return out
 
 
