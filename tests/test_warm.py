@@ -366,6 +366,40 @@ def test_the_servers_preload_leaves_a_fresh_interpreters_state():
     assert not warm.NOT_PRELOADED & set(a["modules"])
 
 
+# A figure as the figure jobs draw one (report.figures: Agg, font.size 9; text, mathtext, a
+# legend), its PNG's digest printed; {warm} runs before, where the server's warm-up would.
+FIGURE = """
+import hashlib, io
+{warm}
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+plt.rcParams.update({{"font.size": 9}})
+fig, ax = plt.subplots(figsize=(4.0, 3.0))
+ax.plot([0.0, 1.0, 2.0], [1.0, 0.2, 2.0], "o-", label=r"$\\kappa_v = 0.5$ (Eq. 7)")
+ax.set_xlabel(r"$-v_\\mathrm{{CE}}$ (m s$^{{-1}}$)")
+ax.set_ylabel(r"$F_\\mathrm{{SE}}$ (N)")
+ax.set_title("Fig. 3  QR$_F$")
+ax.legend()
+buf = io.BytesIO()
+fig.savefig(buf, format="png", dpi=150, metadata={{"Software": None}})
+print(hashlib.sha256(buf.getvalue()).hexdigest())
+"""
+
+
+def test_the_matplotlib_warm_up_leaves_a_figures_bytes_as_they_were():
+    """warm_up_matplotlib (a server preload step) only fills caches: a figure drawn after it,
+    at report.figures' settings, has the bytes of the same figure drawn in a fresh process."""
+    def digest(warm_up):
+        r = subprocess.run([sys.executable, "-c", FIGURE.format(warm=warm_up)],
+                           capture_output=True, text=True, timeout=120, cwd=REPO,
+                           env={**os.environ, "MPLBACKEND": ""})
+        assert r.returncode == 0, r.stderr
+        return r.stdout.split()[-1]
+
+    assert digest("import qrmuscle.io.warm as w\nw.warm_up_matplotlib()") == digest("")
+
+
 # A Snakemake script job as Snakemake writes it: one preamble line (here it only records which
 # process ran it), then the script.
 PREAMBLE = 'import os; open({log!r}, "a").write(f"{{os.getpid()}}\\n")  # preamble\n'

@@ -85,8 +85,8 @@ TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
-                 "matplotlib.pyplot", "scipy.optimize", "scipy.stats", "lmfit",
-                 "qrmuscle.io.artefacts:package_versions")
+                 "matplotlib.pyplot", "qrmuscle.io.warm:warm_up_matplotlib", "scipy.optimize",
+                 "scipy.stats", "lmfit", "qrmuscle.io.artefacts:package_versions")
 # Library modules the server never imports: importing them changes process-wide state that a
 # job inherits (report.figures selects the Agg backend and sets matplotlib's rcParams, font.size
 # 9; the other two import it).  A job that needs them imports them in its child, as a cold job
@@ -459,6 +459,30 @@ def refusal(req: dict, env: dict, package_dir: str, signature: dict) -> str | No
     if changed:
         return f"library source changed since the server started: {changed[0]}"
     return None
+
+
+def warm_up_matplotlib() -> None:
+    """Draw one small figure with text, mathtext and a legend to PNG in memory, so that what
+    matplotlib loads on a process's first draw (the font files and their FreeType faces, the
+    mathtext parser, the Agg backend, Pillow's PNG writer) is loaded once, here, not in every
+    figure job: 0.06-0.1 s of CPU per figure job (2026-12-24).  At matplotlib's defaults,
+    without pyplot (no figure manager, no backend chosen) and without a change of rcParams:
+    only caches are filled, which a job's own first draw fills the same way;
+    tests/test_warm.py checks that a figure drawn after it has the bytes of one drawn
+    without it."""
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2.0, 1.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.plot([0.0, 1.0], [0.0, 1.0], label=r"$\kappa_v$")
+    ax.set_xlabel(r"$v_\mathrm{max}$ (m s$^{-1}$)")
+    ax.set_title("warm-up")
+    ax.legend()
+    fig.savefig(io.BytesIO(), format="png")
 
 
 def preload() -> None:
