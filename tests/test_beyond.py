@@ -207,6 +207,65 @@ def test_fig9_says_not_converged_and_draws_no_estimate(exact_observations):
     assert not any("QR$_M$ (" in lab for lab in labels)  # no estimate of the flagged fit
 
 
+def _texts_keep_their_place(fig):
+    """Every text of ``fig`` (tick labels, offsets, axis labels, titles, notes, legends) lies
+    inside the figure, and no axes' tick labels or axis labels reach into another axes."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    inside = fig.bbox.padded(1.0)
+    boxes = {ax: ax.get_window_extent(r) for ax in fig.axes}
+    for ax in fig.axes:
+        own = [*ax.get_xticklabels(), *ax.get_yticklabels(), ax.xaxis.get_offset_text(),
+               ax.yaxis.get_offset_text(), ax.xaxis.label, ax.yaxis.label]
+        for t in [*own, ax.title, *ax.texts]:
+            if not (t.get_visible() and t.get_text()):
+                continue
+            bb = t.get_window_extent(r)
+            assert inside.contains(bb.x0, bb.y0) and inside.contains(bb.x1, bb.y1), \
+                (t.get_text(), bb.bounds, fig.bbox.bounds)
+            if t in own:
+                for other, box in boxes.items():
+                    assert other is ax or not bb.overlaps(box), (t.get_text(), "overlaps a panel")
+        if ax.get_legend() is not None:
+            bb = ax.get_legend().get_window_extent(r)
+            assert inside.contains(bb.x0, bb.y0) and inside.contains(bb.x1, bb.y1), "legend"
+
+
+@pytest.mark.parametrize("truth", [(0.0275, 0.2, 1250.0), (83333.0, 0.2, 384615.0)],
+                         ids=["mouse_edl", "human_soleus"])
+def test_figs_9_and_10_fixed_margins_hold_any_muscle(truth):
+    """Figs. 9 and 10 are laid out by fixed margins, not measured (figures_beyond.fixed_grid):
+    for a mouse's and a human's parameters, with estimates from 0.2 to 4 times the truth,
+    off-scale regions, undetermined bands, long trust reasons and D_fit from 0.001 to 70
+    times the nominal, no text leaves the figure or reaches into a neighbouring panel."""
+    from qrmuscle.report.figures_beyond import fig9_identifiability, fig10_design
+
+    rng = np.random.default_rng(7)
+    names = idf.PARAMETERS
+    rows = []
+    for src in ("sim", "hw"):
+        for exp, f, rel in (("qrf", [1.1, 0.9, np.nan], 0.05), ("qrm", [0.2, 4.0, 3.7], 2.0),
+                            ("both", [1.9, 0.41, 2.6], 0.02)):
+            for j, n in enumerate(names):
+                est = truth[j] * f[j] if np.isfinite(f[j]) else np.nan
+                rows.append({
+                    "data": f"{src}_{exp}", "parameter": n, "true_value": truth[j],
+                    "estimate": est, "stderr": abs(est) * rel if np.isfinite(est) else np.nan,
+                    **{f"corr_{m}": (1.0 if m == n else 0.3) for m in names},
+                    "converged": True, "trusted": exp != "qrm",
+                    "trust_reason": "" if exp != "qrm" else "at bound: D_PDE_max_N_s_m",
+                    "reason": ""})
+    _texts_keep_their_place(fig9_identifiability(pd.DataFrame(rows)))
+    factors = {"control_rate_Hz": [250, 1000, 2000], "motor_coulomb_scale": [0.0, 1.0, 2.0],
+               "encoder_counts_per_rev": [2000, 20000, 200000], "k_SE_scale": [0.5, 1.0, 2.0],
+               "frictionless_control_rate_Hz": [250, 1000, 2000]}
+    rows = [{"factor": k, "value": float(v), "dataset": ds,
+             "D_fit": truth[0] * float(np.exp(rng.uniform(np.log(1e-3), np.log(70.0)))),
+             "R_fit": float(rng.uniform(0.0, 1.0)), "r_squared": float(rng.uniform(-0.1, 1.0))}
+            for k, vs in factors.items() for v in vs for ds in ("hw_qrf", "hw_qrm")]
+    _texts_keep_their_place(fig10_design(pd.DataFrame(rows), truth[0], truth[1]))
+
+
 def test_bounds_and_horizon_follow_the_muscle():
     b = idf.relative_bounds([400.0, 0.5, 1e5], [0.2, 5.0])
     assert b["D_PDE_max_N_s_m"] == [80.0, 2000.0] and b["k_SE_N_m"] == [2e4, 5e5]

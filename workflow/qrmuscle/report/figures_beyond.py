@@ -81,9 +81,11 @@ def fixed_grid(nrows, ncols, ax_w_in, ax_h_in, left_in, right_in, bottom_in, top
     """``figsize`` and ``gridspec_kw`` of an nrows x ncols grid of axes of a fixed size with
     fixed margins and gaps (inches).  Margins fixed in advance instead of ``tight_layout``: that
     measures every tick label by drawing the figure once more before the real draw, 0.3-0.6 s
-    per figure of this module (cProfile, 2026-12-24); the margins here hold tick labels of up
-    to 6 characters beside each axes, which the relative (Fig. 9) and fitted (Fig. 10) values
-    stay within."""
+    per figure of this module (cProfile, 2026-12-24).  The margins and gaps hold tick labels of
+    up to 6 characters beside each axes: Figs. 9 and 10 plot relative values (estimate / true,
+    D_fit / nominal) and values in [0, 1] (R, R^2), whatever the muscle's size
+    (tests/test_beyond.py draws them for a mouse and a human and checks that no text leaves
+    the figure or reaches into a neighbouring panel)."""
     w = left_in + ncols * ax_w_in + (ncols - 1) * wgap_in + right_in
     h = bottom_in + nrows * ax_h_in + (nrows - 1) * hgap_in + top_in
     return (w, h), {"left": left_in / w, "right": 1 - right_in / w, "bottom": bottom_in / h,
@@ -169,8 +171,9 @@ def fig9_identifiability(table):
 
 
 def fig10_design(table, D_nominal, R_nominal):
-    """Fig. 10: fitted D and R of the emulated rig's QR_F and QR_M against each design factor,
-    with the nominal values; one column per factor."""
+    """Fig. 10: fitted D (relative to the nominal D_PDE,max: 1 = the muscle's own, whatever its
+    size, and tick labels short enough for the fixed margins) and R of the emulated rig's QR_F
+    and QR_M against each design factor, with the nominal values; one column per factor."""
     factors = list(dict.fromkeys(table["factor"]))
     figsize, grid = fixed_grid(3, len(factors), 2.15, 1.85, 0.7, 0.15, 0.55, 0.75, 0.55, 0.5)
     fig, axes = plt.subplots(3, len(factors), figsize=figsize, squeeze=False, gridspec_kw=grid)
@@ -181,9 +184,9 @@ def fig10_design(table, D_nominal, R_nominal):
         for ds, (st, colour, lab) in styles.items():
             d = t[t["dataset"] == ds].sort_values("value")
             x = d["value"]
-            for i, col in enumerate(("D_fit", "R_fit", "r_squared")):
-                axes[i, j].plot(x, d[col], st, color=colour, ms=4, label=lab)
-        axes[0, j].axhline(D_nominal, color=RED, lw=1, label="nominal")
+            for i, y in enumerate((d["D_fit"] / D_nominal, d["R_fit"], d["r_squared"])):
+                axes[i, j].plot(x, y, st, color=colour, ms=4, label=lab)
+        axes[0, j].axhline(1.0, color=RED, lw=1, label="nominal")
         axes[1, j].axhline(R_nominal, color=RED, lw=1, label="nominal")
         axes[0, j].set_title(f)
         axes[2, j].set_xlabel(f)
@@ -195,7 +198,7 @@ def fig10_design(table, D_nominal, R_nominal):
             axes[i, j].set_xticks(vals, [f"{v:g}" for v in vals], fontsize=7)
         for i in range(3):
             axes[i, j].grid(alpha=0.3)
-    axes[0, 0].set_ylabel(r"$D_\mathrm{fit}$ (N s/m)")
+    axes[0, 0].set_ylabel(r"$D_\mathrm{fit}$ / $D_\mathrm{PDE,max}$")
     axes[1, 0].set_ylabel(r"$R_\mathrm{fit}$")
     axes[2, 0].set_ylabel(r"$R^2$")
     axes[0, 0].legend(fontsize=7)
