@@ -91,10 +91,12 @@ def recording_columns_used(columns):
     return [c for c in columns if c not in skip]
 
 
-def recorded_qrf_point(sig, t_eval_s, where):
-    """QR_F: filtered velocity and force at the sample nearest t_eval_s after release."""
+def recorded_qrf_point(sig, t_eval_s, where, dt_s=None):
+    """QR_F: filtered velocity and force at the sample nearest t_eval_s after release
+    (``dt_s``: the run's sample interval, where the caller has it)."""
     i = int(np.argmin(np.abs(sig["t"] - t_eval_s)))
-    if abs(sig["t"][i] - t_eval_s) > 0.5 * _sample_interval(sig["t"], where) + 1e-12:
+    dt_s = _sample_interval(sig["t"], where) if dt_s is None else dt_s
+    if abs(sig["t"][i] - t_eval_s) > 0.5 * dt_s + 1e-12:
         raise ExtractionError(f"{where}: no sample near t = {t_eval_s} s after release")
     return {"force_N": float(sig["F"][i]), "velocity_m_s": float(sig["v2"][i])}
 
@@ -272,8 +274,11 @@ def _runs_with_signals(recordings, filt, where):
 def recordings_qrf_points(recordings, t_eval_s, filt, where="QR_F"):
     """One point per recorded QR_F run: filtered v2 and F ``t_eval_s`` after release."""
     rows = []
+    t_seen, dt_s = None, None
     for run_id, first, w, sig in _runs_with_signals(recordings, filt, where):
-        p = recorded_qrf_point(sig, t_eval_s, w)
+        if sig["t"] is not t_seen:  # runs on one common time grid share its array
+            t_seen, dt_s = sig["t"], _sample_interval(sig["t"], w)
+        p = recorded_qrf_point(sig, t_eval_s, w, dt_s)
         p["force_isometric_N"] = recorded_isometric_force_N(
             sig, filt.get("isometric_window_s", ISOMETRIC_WINDOW_S))
         rows.append({"run_id": run_id, "F_ext_N": float(first["F_ext_N"]),

@@ -721,15 +721,15 @@ def saturation_per_run(recordings):
     columns (external data)."""
     import pandas as pd
 
-    runs = pd.Index(sorted(recordings["run_id"].unique()), name="run_id")
-    out = pd.DataFrame(index=runs)
+    runs, run_of_row = np.unique(recordings["run_id"].to_numpy(), return_inverse=True)
+    out = pd.DataFrame(index=pd.Index(runs, name="run_id"))
     after = recordings["time_s"].to_numpy() >= 0.0
     for c, name in (("motor_saturated", "n_motor_saturated"),
                     ("damping_at_floor", "n_damping_floor")):
         flag = recordings[c].to_numpy(bool) if c in recordings else np.zeros(after.size, bool)
         for suffix, sel in (("", flag), ("_after_release", flag & after)):
-            n = pd.Series(sel, index=recordings.index).groupby(recordings["run_id"]).sum()
-            out[name + suffix] = n.reindex(runs, fill_value=0).astype(np.int64).to_numpy()
+            # rows flagged, counted per run (np.bincount: no pandas groupby per count)
+            out[name + suffix] = np.bincount(run_of_row[sel], minlength=runs.size).astype(np.int64)
     return out
 
 
