@@ -75,18 +75,20 @@ THREAD_VARS = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "M
 # ... and these to the job's tmpdir resource (by default the system's temporary directory).
 TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 # What the jobs import.  First what every job needs (before the server listens), then, one import
-# at a time after it listens, the rest in the order a run's jobs need it: numba and the rig's
-# compiled kernel (the emulations follow the first job), the library's modules floor by floor
-# (but NOT_PRELOADED, below), matplotlib, the fits' libraries.  A job that arrives meanwhile is
-# forked only when all of them are loaded (about 3 s after the server starts, longer in a fresh
+# at a time after it listens, the rest in the order a run's jobs need it: numba, then the rig's
+# kernel compiled in a helper process (start_kernel_compile) while the server goes on with the
+# library's modules floor by floor (but NOT_PRELOADED, below), matplotlib, the fits' libraries,
+# and last the kernel loaded from the cache the helper wrote (finish_kernel_compile).  A job
+# that arrives meanwhile is forked only when all of them are loaded (about 3 s after the server starts, longer in a fresh
 # clone, where the kernel is compiled): forked earlier, it imported what it lacked itself, the
 # server too, and that second copy cost an extra muscle's jobs 0.7-1 s of CPU (beyond_design
 # and beyond_manifold, which start first, loaded the kernel and the library again).
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
-PRELOAD_LATER = ("numba", "qrmuscle.rig.kernel:compile_ahead", "<library>", "matplotlib",
+PRELOAD_LATER = ("numba", "qrmuscle.io.warm:start_kernel_compile", "<library>", "matplotlib",
                  "matplotlib.pyplot", "qrmuscle.io.warm:warm_up_matplotlib", "scipy.optimize",
-                 "scipy.stats", "lmfit", "qrmuscle.io.artefacts:package_versions")
+                 "scipy.stats", "lmfit", "qrmuscle.io.artefacts:package_versions",
+                 "qrmuscle.io.warm:finish_kernel_compile")
 # Library modules the server never imports: importing them changes process-wide state that a
 # job inherits (report.figures selects the Agg backend and sets matplotlib's rcParams, font.size
 # 9; the other two import it).  A job that needs them imports them in its child, as a cold job
@@ -461,6 +463,47 @@ def refusal(req: dict, env: dict, package_dir: str, signature: dict) -> str | No
     return None
 
 
+# The kernel helper (start_kernel_compile): its pid while it runs, and the CPU seconds of the
+# helpers reaped (added to the server's line of jobs.tsv)
+_KERNEL_HELPER: dict = {"pid": None, "cpu_s": 0.0}
+
+
+def start_kernel_compile() -> None:
+    """Fork a helper that compiles the rig kernel into numba's cache (``compile_ahead``)
+    while the server goes on importing the library, matplotlib and lmfit on the other core;
+    ``finish_kernel_compile``, the last preload step, waits for it and loads the kernel from
+    the cache.  In a fresh clone the compile is 2-3 s of CPU that every job waited for with
+    one core idle; forked before anything was compiled (numba imported, no LLVM code made),
+    the helper only writes the cache files, which numba writes whole or not at all.  Where the
+    cache cannot be written the server compiles the kernel itself, as before."""
+    pid = os.fork()
+    if pid == 0:  # the helper: compile, write the cache, leave without the server's clean-up
+        code = 1
+        try:
+            from ..rig import kernel
+
+            kernel.compile_ahead()
+            code = 0
+        finally:
+            os._exit(code)
+    _KERNEL_HELPER["pid"] = pid
+
+
+def finish_kernel_compile() -> None:
+    """Wait for ``start_kernel_compile``'s helper, count its CPU, then compile the kernel or
+    load it from the cache the helper wrote (``rig.kernel.compile_ahead``)."""
+    pid, _KERNEL_HELPER["pid"] = _KERNEL_HELPER["pid"], None
+    if pid is not None:
+        try:
+            _, _, usage = os.wait4(pid, 0)
+            _KERNEL_HELPER["cpu_s"] += usage.ru_utime + usage.ru_stime
+        except ChildProcessError:
+            pass
+    from ..rig import kernel
+
+    kernel.compile_ahead()
+
+
 def warm_up_matplotlib() -> None:
     """Draw one small figure with text, mathtext and a legend to PNG in memory, so that what
     matplotlib loads on a process's first draw (the font files and their FreeType faces, the
@@ -496,8 +539,9 @@ def preload() -> None:
 def preload_later():
     """The steps of the second stage (PRELOAD_LATER), one import each: ``<library>`` is every
     library module but ``NOT_PRELOADED``, bottom floor first; ``module:function`` calls the
-    function (the rig kernel compiled, or loaded from numba's cache, once: about 1.4 s in a
-    fresh clone, where every emulating job would otherwise compile it)."""
+    function (the rig kernel compiled in a helper process and then loaded from numba's cache,
+    once: 2-3 s of CPU in a fresh clone, where every emulating job would otherwise compile
+    it)."""
     import importlib
 
     import qrmuscle
@@ -590,7 +634,8 @@ def serve(sock_path: str, parent_pid: int) -> None:
             os.rmdir(os.path.dirname(sock_path))
         except OSError:
             pass
-        _append(JOBS_VAR, "server", "-", "-", 0.0, _own_cpu_s(), time.monotonic() - t0)
+        _append(JOBS_VAR, "server", "-", "-", 0.0, _own_cpu_s() + _KERNEL_HELPER["cpu_s"],
+                time.monotonic() - t0)
 
 
 def _kill(pid: int, sig: int) -> None:
