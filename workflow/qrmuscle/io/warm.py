@@ -7,11 +7,11 @@ default run (docs/performance.md, "Warm start").  Here the Snakefile's ``onstart
 server (``start_server``) for a local, non-dry run.  It imports what every job imports
 (``PRELOAD``: NumPy, pandas, pyarrow), listens on a Unix socket in a private directory, and
 imports the rest (``PRELOAD_LATER``: numba, the library, matplotlib, lmfit), one module at a
-time; a job that arrives meanwhile is forked when they are all loaded.  Each script's first statement,
-``hand_over(globals())``, connects and passes the job (its script file, working directory,
-environment, ``sys.argv``/``sys.path`` and its stdin/stdout/stderr descriptors).  The server
-forks a child per job, and the child runs the script, whole, as ``__main__``.  The client, the
-process Snakemake started, waits and exits with the child's exit status.
+time; a job that arrives meanwhile is forked when they are all loaded.  Each script's first
+statement, ``hand_over(globals())``, connects and passes the job (its script file, working
+directory, environment, ``sys.argv``/``sys.path`` and its stdin/stdout/stderr descriptors).
+The server forks a child per job, and the child runs the script, whole, as ``__main__``.
+The client, the process Snakemake started, waits and exits with the child's exit status.
 
 What keeps an artefact the same bytes as a cold job's:
 
@@ -79,10 +79,11 @@ TMP_VARS = ("TMPDIR", "TEMP", "TMP", "TEMPDIR")
 # kernel compiled in a helper process (start_kernel_compile) while the server goes on with the
 # library's modules floor by floor (but NOT_PRELOADED, below), matplotlib, the fits' libraries,
 # and last the kernel loaded from the cache the helper wrote (finish_kernel_compile).  A job
-# that arrives meanwhile is forked only when all of them are loaded (about 3 s after the server starts, longer in a fresh
-# clone, where the kernel is compiled): forked earlier, it imported what it lacked itself, the
-# server too, and that second copy cost an extra muscle's jobs 0.7-1 s of CPU (beyond_design
-# and beyond_manifold, which start first, loaded the kernel and the library again).
+# that arrives meanwhile is forked only when all of them are loaded (about 3 s after the server
+# starts, about 4 s in a fresh clone, where the kernel is compiled): forked earlier, it
+# imported what it lacked itself, the server too, and that second copy cost an extra muscle's
+# jobs 0.7-1 s of CPU (beyond_design and beyond_manifold, which start first, loaded the kernel
+# and the library again).
 PRELOAD = ("numpy", "pandas", "pyarrow", "pyarrow.parquet", "yaml", "snakemake.script",
            "snakemake.logging", "snakemake.iocontainers")
 PRELOAD_LATER = ("numba", "qrmuscle.io.warm:start_kernel_compile", "<library>", "matplotlib",
@@ -593,7 +594,7 @@ def serve(sock_path: str, parent_pid: int) -> None:
     try:
         while not stopping and os.getppid() == parent_pid:
             events = sel.select(timeout=0 if later else 0.05)
-            if later:  # the next heavy import; a waiting job waits for all of them (FORK_WHEN)
+            if later:  # the next import; a job waiting to connect is forked after the last
                 later.pop(0)()
                 if not later:
                     print(f"everything imported after {time.monotonic() - t0:.2f} s "
