@@ -467,6 +467,17 @@ def refusal(req: dict, env: dict, package_dir: str, signature: dict) -> str | No
 # The kernel helper (start_kernel_compile): its pid while it runs, and the CPU seconds of the
 # helpers reaped (added to the server's line of jobs.tsv)
 _KERNEL_HELPER: dict = {"pid": None, "cpu_s": 0.0}
+# What compiles the kernel, or loads it from numba's cache, named as PRELOAD_LATER names its
+# steps: io is the bottom floor and imports the rig only by name, at run time
+KERNEL_COMPILE = "qrmuscle.rig.kernel:compile_ahead"
+
+
+def _call(step: str) -> None:
+    """Call ``module:function`` (a preload step's name)."""
+    import importlib
+
+    mod, func = step.split(":")
+    getattr(importlib.import_module(mod), func)()
 
 
 def start_kernel_compile() -> None:
@@ -481,9 +492,7 @@ def start_kernel_compile() -> None:
     if pid == 0:  # the helper: compile, write the cache, leave without the server's clean-up
         code = 1
         try:
-            from ..rig import kernel
-
-            kernel.compile_ahead()
+            _call(KERNEL_COMPILE)
             code = 0
         finally:
             os._exit(code)
@@ -500,9 +509,7 @@ def finish_kernel_compile() -> None:
             _KERNEL_HELPER["cpu_s"] += usage.ru_utime + usage.ru_stime
         except ChildProcessError:
             pass
-    from ..rig import kernel
-
-    kernel.compile_ahead()
+    _call(KERNEL_COMPILE)
 
 
 def warm_up_matplotlib() -> None:
@@ -551,8 +558,7 @@ def preload_later():
 
     for name in PRELOAD_LATER:
         if ":" in name:  # module:function, called
-            mod, func = name.split(":")
-            yield lambda mod=mod, func=func: getattr(importlib.import_module(mod), func)()
+            yield lambda name=name: _call(name)
         elif name == "<library>":
             floor = {f: i for i, f in enumerate(qrmuscle.FLOORS)}
             mods = sorted(set(all_modules()) - NOT_PRELOADED,
