@@ -210,7 +210,7 @@ def test_the_server_stops_with_its_snakemake(tmp_path):
 
 
 def test_refusal_names_another_python_or_library(tmp_path):
-    sig = warm.library_signature(warm.Path(warm.__file__).parents[1])
+    sig = warm.library_signature(Path(warm.__file__).parents[1])
     pkg = str(Path(warm.__file__).resolve().parents[1])
     req = {"python": sys.executable, "package": pkg, "env": {"A": "1", "_": "/bin/x"}}
     assert warm.refusal(req, {"A": "1", "SHLVL": "2"}, pkg, sig) is None  # shell bookkeeping
@@ -485,7 +485,7 @@ def test_the_start_up_hook_runs_the_sitecustomize_it_hides(tmp_path):
     r = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == str(warm.SITE_DIR / "sitecustomize.py")
+    assert r.stdout.strip() == os.path.join(warm.SITE_DIR, "sitecustomize.py")
     r = subprocess.run([sys.executable, "-c", "pass"], env=env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0, r.stderr

@@ -45,17 +45,17 @@ Only the standard library is imported here: the client must stay light.
 
 from __future__ import annotations
 
-import json
+import marshal
 import os
 import resource
 import socket
 import struct
 import sys
 import time
-from pathlib import Path
 
 # A client (the process Snakemake starts for a job) imports only the modules above; those of
-# the server and of start_server are imported in the functions that use them (9 ms less per job)
+# the server and of start_server are imported in the functions that use them (9 ms less per job;
+# pathlib and json, whose import brings re, 15-20 ms more: messages are marshal's, _encode)
 TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (6 ms)
 if TYPE_CHECKING:
     import subprocess
@@ -113,7 +113,8 @@ _CHILD_JOB: dict = {}  # in a child: the job's rule and wildcards, told to its c
 _EARLY: dict | None = None
 # The folder of the start-up hook (workflow/warm_site/sitecustomize.py), put first on the jobs'
 # PYTHONPATH by start_server
-SITE_DIR = Path(__file__).resolve().parents[2] / "warm_site"
+SITE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.realpath(__file__)))), "warm_site")
 
 
 # --- the client: the process Snakemake started ---------------------------------------------------
@@ -239,9 +240,9 @@ def _request(conn: socket.socket, replies, script: str, sys_path: list) -> dict:
         "argv": list(sys.argv),
         "path": sys_path,
         "python": sys.executable,
-        "package": str(Path(qrmuscle.__file__).resolve().parent),
+        "package": os.path.dirname(os.path.realpath(qrmuscle.__file__)),
     }
-    data = json.dumps(req).encode()
+    data = marshal.dumps(req, MARSHAL_VERSION)
     sys.stdout.flush()
     sys.stderr.flush()
     socket.send_fds(conn, [_HEADER.pack(len(data))], [0, 1, 2])
@@ -249,13 +250,28 @@ def _request(conn: socket.socket, replies, script: str, sys_path: list) -> dict:
     return _read_message(replies)
 
 
+# The messages: a request is marshal's bytes of a dict after its length (_HEADER); a reply is a
+# line, the hex digits of marshal's bytes of a dict (no newline inside).  Version 4 is read by
+# every Python 3.4+, so a client of another Python is refused with its reason, not garbled; only
+# this user's processes connect (SO_PEERCRED).  marshal is built in, json costs a client re.
+MARSHAL_VERSION = 4
+
+
+def _encode(msg: dict) -> bytes:
+    """One reply line."""
+    return marshal.dumps(msg, MARSHAL_VERSION).hex().encode() + b"\n"
+
+
 def _read_message(replies) -> dict:
-    """The next message: one line of JSON (the server's and the child's lines never share a
-    write, so they never interleave)."""
+    """The next message, one line (the server's and the child's lines never share a write,
+    so they never interleave)."""
     line = replies.readline()
     if not line.endswith(b"\n"):
         raise ValueError("the server closed the connection")
-    return json.loads(line)
+    msg = marshal.loads(bytes.fromhex(line[:-1].decode("ascii")))
+    if not isinstance(msg, dict):
+        raise ValueError("a reply that is not a message")
+    return msg
 
 
 def _own_cpu_s() -> float:
@@ -288,6 +304,8 @@ def _append(var: str, kind: str, rule: str, wildcards: str, client_cpu_s: float,
 def read_jobs(path) -> list[dict]:
     """The lines of a ``jobs.tsv`` as dicts (CPU, wall and end time in seconds, as floats;
     ``cpu_s``: the job's whole CPU, client and child).  No file: no lines."""
+    from pathlib import Path
+
     path = Path(path)
     if not path.is_file():
         return []
@@ -365,6 +383,7 @@ def start_server(state_dir, shell_exe: str | None = None) -> subprocess.Popen | 
     before it listens waits for it (``START_WAIT_S`` at most, and only while it lives)."""
     import subprocess
     import tempfile
+    from pathlib import Path
 
     if usable():
         return None
@@ -435,6 +454,8 @@ def stop_server(proc: subprocess.Popen | None, timeout_s: float = 30.0) -> None:
 
 def library_signature(package_dir) -> dict:
     """(mtime in ns, size) of every source file of the package: what the server imported."""
+    from pathlib import Path
+
     out = {}
     for p in sorted(Path(package_dir).rglob("*.py")):
         st = p.stat()
@@ -575,6 +596,7 @@ def serve(sock_path: str, parent_pid: int) -> None:
     parent process (Snakemake) is gone."""
     import selectors
     import signal
+    from pathlib import Path
 
     t0 = time.monotonic()
     stopping = []
@@ -672,7 +694,7 @@ def _reap(children: dict, sel) -> None:
         except (KeyError, ValueError):
             pass
         try:
-            c["conn"].sendall(json.dumps(msg).encode() + b"\n")
+            c["conn"].sendall(_encode(msg))
         except OSError:
             pass
         c["conn"].close()
@@ -703,10 +725,12 @@ def _accept(listener, sel, children, env, package_dir, signature) -> None:
             if not more:
                 raise ValueError("short request")
             data += more
-        req = json.loads(data)
+        req = marshal.loads(data)
+        if not isinstance(req, dict):
+            raise ValueError("a request that is not a message")
         if len(fds) != 3:
             raise ValueError(f"{len(fds)} descriptors instead of 3")
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, EOFError, TypeError) as e:
         print(f"bad request: {e}", flush=True)
         for fd in fds:
             os.close(fd)
@@ -716,7 +740,7 @@ def _accept(listener, sel, children, env, package_dir, signature) -> None:
     if why:
         for fd in fds:
             os.close(fd)
-        conn.sendall(json.dumps({"refused": why}).encode() + b"\n")
+        conn.sendall(_encode({"refused": why}))
         conn.close()
         return
     sys.stdout.flush()
@@ -731,7 +755,7 @@ def _accept(listener, sel, children, env, package_dir, signature) -> None:
     for fd in fds:
         os.close(fd)
     conn.settimeout(None)
-    conn.sendall(json.dumps({"accepted": pid}).encode() + b"\n")
+    conn.sendall(_encode({"accepted": pid}))
     children[pid] = {"conn": conn, "killed_at": None}
     sel.register(conn, selectors.EVENT_READ, data=pid)
 
@@ -789,7 +813,7 @@ def _run_child(req, fds, conn, listener, sel) -> None:
             ru = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
             msg = {"status": code, "child_cpu_s": sum(r.ru_utime + r.ru_stime for r in ru),
                    **_CHILD_JOB}
-            conn.sendall(json.dumps(msg).encode() + b"\n")
+            conn.sendall(_encode(msg))
         finally:
             os._exit(code)
 
