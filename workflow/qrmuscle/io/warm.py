@@ -268,7 +268,10 @@ def _read_message(replies) -> dict:
     line = replies.readline()
     if not line.endswith(b"\n"):
         raise ValueError("the server closed the connection")
-    msg = marshal.loads(bytes.fromhex(line[:-1].decode("ascii")))
+    try:
+        msg = marshal.loads(bytes.fromhex(line[:-1].decode("ascii")))
+    except (EOFError, TypeError) as e:  # garbled: as a lost server (ValueError), not a crash
+        raise ValueError(f"a reply that is not a message: {e}") from None
     if not isinstance(msg, dict):
         raise ValueError("a reply that is not a message")
     return msg
