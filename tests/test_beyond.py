@@ -231,7 +231,8 @@ def _texts_keep_their_place(fig):
             assert inside.contains(bb.x0, bb.y0) and inside.contains(bb.x1, bb.y1), "legend"
 
 
-@pytest.mark.parametrize("truth", [(0.0275, 0.2, 1250.0), (83333.0, 0.2, 384615.0)],
+# (D_PDE_max_N_s_m, R_PDE, k_SE_N_m) of the zoo's mouse EDL and human soleus (docs/muscle_zoo.md)
+@pytest.mark.parametrize("truth", [(36.36, 0.2, 1250.0), (83333.0, 0.2, 384615.0)],
                          ids=["mouse_edl", "human_soleus"])
 def test_figs_9_and_10_fixed_margins_hold_any_muscle(truth):
     """Figs. 9 and 10 are laid out by fixed margins, not measured (figures_beyond.fixed_grid):
