@@ -272,8 +272,8 @@ def _read_message(replies) -> dict:
         msg = marshal.loads(bytes.fromhex(line[:-1].decode("ascii")))
     except (EOFError, TypeError) as e:  # garbled: as a lost server (ValueError), not a crash
         raise ValueError(f"a reply that is not a message: {e}") from None
-    if not isinstance(msg, dict):
-        raise ValueError("a reply that is not a message")
+    if not isinstance(msg, dict):  # ValueError: what every caller takes for a lost server
+        raise ValueError("a reply that is not a message")  # noqa: TRY004
     return msg
 
 
@@ -730,7 +730,7 @@ def _accept(listener, sel, children, env, package_dir, signature) -> None:
             data += more
         req = marshal.loads(data)
         if not isinstance(req, dict):
-            raise ValueError("a request that is not a message")
+            raise TypeError("a request that is not a message")
         if len(fds) != 3:
             raise ValueError(f"{len(fds)} descriptors instead of 3")
     except (OSError, ValueError, EOFError, TypeError) as e:
