@@ -624,13 +624,13 @@ def serve(sock_path: str, parent_pid: int) -> None:
     later = list(preload_later())
     try:
         while not stopping and os.getppid() == parent_pid:
-            events = sel.select(timeout=0 if later else 0.05)
             if later:  # the next import; a job waiting to connect is forked after the last
                 later.pop(0)()
                 if not later:
                     print(f"everything imported after {time.monotonic() - t0:.2f} s "
                           f"({_own_cpu_s():.2f} s CPU)", flush=True)
                 continue
+            events = sel.select(timeout=0.05)
             for key, _ in events:
                 if key.fileobj is listener:
                     _accept(listener, sel, children, env, package_dir, signature)

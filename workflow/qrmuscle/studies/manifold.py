@@ -21,8 +21,8 @@ import pandas as pd
 
 from ..physics import model
 from ..protocols.quick_release import EVENT_VMAX, simulate_qrm
-from .sweep import first_per_lane_min
 from ..physics.theory import G_M_S2, hyperbola_residual
+from .sweep import first_per_lane_min
 
 
 class ManifoldError(ValueError):
