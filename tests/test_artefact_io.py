@@ -55,3 +55,28 @@ def test_parquet_refuses_infinite_values_and_keeps_nan(tmp_path):
         with pytest.raises(ValueError, match=r"bad\.parquet: column x has infinite values"):
             artefacts.write_parquet(path, {"x": bad}, {"test": True})
         assert not path.exists() and not list(tmp_path.glob(".bad*"))
+
+
+def test_a_killed_writers_part_file_is_taken_over_by_the_next_write(tmp_path):
+    """A job killed while writing (SIGKILL) leaves ``.<name>.part``; the rerun's write uses the
+    same name, so the artefact is complete and nothing half-written is left (the resume of
+    tests/test_trust.py), for Parquet and PNG alike; the artefact has the umask's mode, not the
+    stale file's."""
+    import os
+
+    from matplotlib.figure import Figure
+
+    path = tmp_path / "rec.parquet"
+    stale = tmp_path / ".rec.parquet.part"
+    stale.write_bytes(b"PAR1 half a file")
+    stale.chmod(0o600)
+    artefacts.write_parquet(path, {"x": np.arange(3.0)}, {"test": True})
+    np.testing.assert_array_equal(artefacts.read_parquet(path)["x"], [0.0, 1.0, 2.0])
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+    png = tmp_path / "fig.png"
+    (tmp_path / ".fig.png.part").write_bytes(b"\x89PNG half")
+    artefacts.write_png(Figure(figsize=(1, 1)), png, {"test": True})
+    assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png", "rec.parquet"]

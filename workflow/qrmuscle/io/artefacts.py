@@ -13,7 +13,6 @@ import html
 import json
 import os
 import subprocess
-import tempfile
 from importlib import metadata
 from pathlib import Path
 
@@ -190,14 +189,17 @@ def _rel(path) -> str:
 
 
 def _atomic_target(path):
+    """The artefact's path and the sibling it is written to first, ``.<name>.part``, renamed
+    onto the path when complete (os.replace).  One fixed name per artefact, not a random one:
+    a job killed while it writes (SIGKILL: no handler runs) leaves its .part, and the rerun
+    that makes the artefact (``--rerun-incomplete``) writes the same name and renames it away,
+    so a resumed run leaves nothing half-written (tests/test_trust.py).  Snakemake runs one
+    job per output, so no two writers share the name."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make artefacts private
-    return path, Path(tmp)
+    tmp = path.parent / f".{path.name}.part"
+    tmp.unlink(missing_ok=True)  # a killed writer's: written afresh, with this process's umask
+    return path, tmp
 
 
 DICTIONARY_PAGE_BYTES = 1 << 16
