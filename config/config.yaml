@@ -77,6 +77,8 @@ hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2
                          0.43958178, 0.47621359, 0.51284541, 0.54947722, 0.58610904,
                          0.62274085, 0.65937267, 0.69600448, 0.7326363]
   scale_rig: true         # size hw.rig (the paper's, for 13.39 N) to each muscle (README)
+  record_before_s: 0.5    # recordings start this long before the release command (the
+                          # acquisition's pre-trigger; the pre-phase itself runs t_release_s)
   qrf_record_after_s: 0.6 # recording length after the release command
   qrm_record_after_s: 2.0
   rig:                    # every value with its unit and where it comes from

@@ -304,6 +304,12 @@ BAD_CROSS_FIELD = [
      ["unknown config key 'qrm.masses_kg'", "qrm.weight_fractions (m g / F_max_N)"]),
     (lambda c: c["beyond"]["manifold"].update(masses_kg=[0.1]),
      ["unknown config key 'beyond.manifold.masses_kg'", "inertia_numbers"]),
+    (lambda c: c["hw"].update(record_before_s=0.1),
+     ["hw.record_before_s = 0.1 s is shorter than extract.isometric_window_s + extract.",
+      "extract.velocity_window_s = 0.111 s"]),
+    (lambda c: c["hw"].update(record_before_s=3.5),
+     ["hw.record_before_s = 3.5 s is longer than t_release_s = 3.0 s",
+      "bound: hw.record_before_s <= 3.0"]),
 ]
 
 

@@ -123,6 +123,9 @@ def test_full_run_numbers_are_the_physics(finished):
     assert sorted(rec["seed"].unique()) == cfg["hw"]["seeds"]
     one = rec[rec["run_id"] == 0]
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
+    # the pre-trigger window: from hw.record_before_s before the release command (the run
+    # itself is emulated from -t_release_s)
+    assert one["time_s"].iloc[0] == -cfg["hw"]["record_before_s"] > -cfg["t_release_s"]
     # the rig sized to the tiny muscle (hw.scale_rig): its linear encoder's step scales with
     # the muscle's length scale F_max / k_SE
     from qrmuscle.checks.config import rig_values

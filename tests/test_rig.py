@@ -280,6 +280,46 @@ def test_streams_per_muscle_and_dataset(muscle, geometry, default_rig, qrf_rec, 
     assert not np.array_equal(a, b)
 
 
+def test_a_pre_trigger_window_keeps_the_whole_runs_samples_and_points(muscle, geometry,
+                                                                       default_rig, qrm_rec,
+                                                                       qrf_rec, filt):
+    """hw.record_before_s: the table keeps the samples from that long before the release
+    command on, each the whole run's (the chain's velocities filtered over the whole run), and
+    every point extracted from it (velocities, forces, the isometric force over the last
+    0.1 s, the kappa points) is the whole recording's, to the bit.  Only the whole-recording
+    saturation counts can shrink (the pre-phase's clipping is left out); the counts after the
+    release command are the same."""
+    before = 0.2  # >= extract.isometric_window_s + velocity_window_s (0.111 s)
+    for kind, sweep, conds, (whole, rec) in (
+            ("qrf", rig.qrf_sweep, [2.0, 8.0], qrf_rec),
+            ("qrm", rig.qrm_sweep, [0.2, 0.6], qrm_rec)):
+        part, rec_p = sweep(muscle, geometry, default_rig, conds, 2, T_REL_SHORT,
+                            T_AFTER_SHORT, seed=7, record_before_s=before)
+        np.testing.assert_array_equal(rec_p.y1_m, rec.y1_m)  # the Recording: the whole run
+        keep = whole["time_s"] >= -before - 1e-9
+        assert part["time_s"].min() == -before and whole["time_s"].min() == -T_REL_SHORT
+        assert len(part["time_s"]) == 4 * (round((before + T_AFTER_SHORT) * 1000) + 1)
+        for c, v in part.items():
+            np.testing.assert_array_equal(v, whole[c][keep], err_msg=c)
+        a, b = pd.DataFrame(whole), pd.DataFrame(part)
+        if kind == "qrf":
+            pa = extract_recordings.recordings_qrf_points(a, 0.2, filt)
+            pb = extract_recordings.recordings_qrf_points(b, 0.2, filt)
+        else:
+            pa = extract_recordings.recordings_qrm_points(a, filt, 0.05)
+            pb = extract_recordings.recordings_qrm_points(b, filt, 0.05)
+            ka = extract_recordings.recordings_kappa_points(a, filt, [0.5], 1e-4)
+            assert len(ka) > 0
+            pd.testing.assert_frame_equal(
+                extract_recordings.recordings_kappa_points(b, filt, [0.5], 1e-4), ka)
+        assert len(pa) == 4 and np.isfinite(pa["force_isometric_N"]).all()
+        pd.testing.assert_frame_equal(pb, pa)
+        sa, sb = rig.saturation_per_run(a), rig.saturation_per_run(b)
+        for c in ("n_motor_saturated_after_release", "n_damping_floor_after_release"):
+            pd.testing.assert_series_equal(sb[c], sa[c])
+        assert (sb["n_motor_saturated"] <= sa["n_motor_saturated"]).all()
+
+
 def test_extraction_reads_only_what_it_uses(qrm_rec, qrf_rec, filt, tmp_path):
     """extract_hw reads a recording without y1_m and y2_m where it carries the chain's own
     velocities (recording_columns_used): the points are those of the whole file; a recording

@@ -21,6 +21,7 @@ rule emulate_qrf:
         seeds=config["hw"]["seeds"],
         qrf=lambda w: muscle_qrf(config, w.muscle, "force_min_N", "steps", "repeats"),
         t_release_s=config["t_release_s"],
+        record_before_s=config["hw"]["record_before_s"],
         record_after_s=config["hw"]["qrf_record_after_s"],
         model=config["model"],
     script:
@@ -47,6 +48,7 @@ rule emulate_qrm:
         hw_masses_kg=hw_masses,
         repeats=config["hw"]["qrm_repeats"],
         t_release_s=config["t_release_s"],
+        record_before_s=config["hw"]["record_before_s"],
         record_after_s=config["hw"]["qrm_record_after_s"],
         model=config["model"],
     script:

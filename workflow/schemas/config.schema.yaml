@@ -115,7 +115,8 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seeds, qrm_repeats, scale_rig, qrf_record_after_s, qrm_record_after_s, rig]
+    required: [seeds, qrm_repeats, scale_rig, record_before_s, qrf_record_after_s,
+               qrm_record_after_s, rig]
     properties:
       seeds:
         type: array
@@ -130,6 +131,10 @@ properties:
         minItems: 1
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       scale_rig: {type: boolean, description: "size hw.rig (the paper's 13.39 N rig) to each muscle by rig.RIG_SCALING"}
+      record_before_s:
+        type: number
+        exclusiveMinimum: 0
+        description: recordings start this long before the release command (at most t_release_s; at least extract.isometric_window_s + extract.velocity_window_s)
       qrf_record_after_s: {type: number, exclusiveMinimum: 0}
       qrm_record_after_s: {type: number, exclusiveMinimum: 0}
       rig:

@@ -1,5 +1,7 @@
 """Rules emulate_qrf, emulate_qrm: the emulated rig's 1 kHz recordings (paper Sect. 2.4), every
-run once per report seed (hw.seeds, all seeds advanced together; column ``seed``)."""
+run once per report seed (hw.seeds, all seeds advanced together; column ``seed``).  Every run
+is emulated from -t_release_s; its recording keeps the samples from hw.record_before_s before
+the release command on."""
 
 from qrmuscle.io.warm import hand_over
 
@@ -28,11 +30,12 @@ if params.scale_rig:  # the paper's rig sized for this muscle (rig.RIG_SCALING; 
 if params.kind == "qrf":
     forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
     table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"], params.t_release_s,
-                         params.record_after_s, params.seeds)
+                         params.record_after_s, params.seeds, params.record_before_s)
     kind = "hw_qrf_recordings"
 else:
     table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.hw_masses_kg), params.repeats,
-                         params.t_release_s, params.record_after_s, params.seeds)
+                         params.t_release_s, params.record_after_s, params.seeds,
+                         params.record_before_s)
     kind = "hw_qrm_recordings"
 log.info("%s: %d runs (%d seeds), %d samples", params.kind, int(table["run_id"].max()) + 1,
          len(params.seeds), table["run_id"].size)

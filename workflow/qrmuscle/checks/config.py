@@ -231,6 +231,14 @@ def _time_scale_errors(config) -> list[str]:
             errs.append(f"{where}.qrm_record_after_s = {rm} s is shorter than "
                         f"extract.convergence_window_s + extract.velocity_window_s = "
                         f"{cw + w:.6g} s")
+    rb, iw, tr = hw.get("record_before_s"), ex.get("isometric_window_s"), config.get("t_release_s")
+    if all(_num(x) for x in (rb, iw, w)) and rb < iw + w:
+        errs.append(f"hw.record_before_s = {rb} s is shorter than extract.isometric_window_s + "
+                    f"extract.velocity_window_s = {iw + w:.6g} s (the isometric force before "
+                    f"release is read over that window, smoothed by the filter's window)")
+    if all(_num(x) for x in (rb, tr)) and rb > tr:
+        errs.append(f"hw.record_before_s = {rb} s is longer than t_release_s = {tr} s (the "
+                    f"run starts at -t_release_s; bound: hw.record_before_s <= {tr})")
     for where, sec in studies[1:]:  # the studies release after t_release_time_scales x D/k
         n = sec.get("t_release_time_scales")
         if _num(n) and n < STUDY_PLATEAU_TIME_CONSTANTS:

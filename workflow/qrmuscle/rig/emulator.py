@@ -676,33 +676,49 @@ class _StackedNormal:
                                for g, c in zip(self.rngs, self.counts)], axis=0)
 
 
-def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=None):
+def record_start_index(time_s, record_before_s=None) -> int:
+    """The first sample a recording keeps: the first at or after ``-record_before_s`` (the
+    acquisition's pre-trigger before the release command at t = 0); 0 (the whole run, from
+    -t_release_s) for None."""
+    if record_before_s is None:
+        return 0
+    return int(np.searchsorted(time_s, -float(record_before_s) - 1e-9))
+
+
+def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=None,
+                    record_before_s=None):
     """Long table in the contract's recording schema (SPEC section 5), with ``seed`` per run
-    when given."""
+    when given.  ``record_before_s``: the table keeps the samples from this long before the
+    release command on (a lab's pre-trigger window); every kept sample is the one of the
+    whole run's recording (the chain's velocities are filtered over the whole run first)."""
+    i0 = record_start_index(rec.time_s, record_before_s)
     n, k = rec.y1_m.shape
+    k -= i0
     run = np.repeat(np.arange(n), k)
     out = {
         "run_id": run,
         condition_name: np.repeat(np.asarray(conditions, dtype=float), k),
         "repeat": np.repeat(np.asarray(repeats, dtype=np.int64), k),
-        "time_s": np.tile(rec.time_s, n),
-        "y1_m": rec.y1_m.ravel(),
-        "y2_m": rec.y2_m.ravel(),
-        "force_N": rec.force_N.ravel(),
-        "motor_saturated": rec.motor_saturated.ravel(),
-        "damping_at_floor": rec.damping_at_floor.ravel(),
+        "time_s": np.tile(rec.time_s[i0:], n),
+        "y1_m": rec.y1_m[:, i0:].ravel(),
+        "y2_m": rec.y2_m[:, i0:].ravel(),
+        "force_N": rec.force_N[:, i0:].ravel(),
+        "motor_saturated": rec.motor_saturated[:, i0:].ravel(),
+        "damping_at_floor": rec.damping_at_floor[:, i0:].ravel(),
     }
     if rec.v2_m_s is not None:  # the recording chain's velocities (recording_velocity_*)
-        out["v1_m_s"], out["v2_m_s"] = rec.v1_m_s.ravel(), rec.v2_m_s.ravel()
+        out["v1_m_s"], out["v2_m_s"] = rec.v1_m_s[:, i0:].ravel(), rec.v2_m_s[:, i0:].ravel()
     if seeds is not None:
         out["seed"] = np.repeat(np.asarray(seeds, dtype=np.int64), k)
     return out
 
 
 def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, t_after_s,
-           seed):
+           seed, record_before_s=None):
     """Every condition ``repeats`` times (condition-major) for one seed or a list of seeds
-    (seed-major blocks, all runs advanced together; each block's noise is its seed's alone)."""
+    (seed-major blocks, all runs advanced together; each block's noise is its seed's alone).
+    The table keeps the samples from ``record_before_s`` before the release command on (None:
+    the whole run); the returned Recording has the whole run."""
     c = np.repeat(np.asarray(conditions, dtype=float), repeats)
     rep = np.tile(np.arange(repeats), len(conditions))
     seeds = [int(seed)] if np.isscalar(seed) else [int(x) for x in seed]
@@ -710,14 +726,17 @@ def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, 
     rec = emulate(muscle, geometry, rig, kind, np.tile(c, len(seeds)), t_release_s, t_after_s,
                   rng)
     table = recording_table(rec, name, np.tile(c, len(seeds)), np.tile(rep, len(seeds)),
-                            None if np.isscalar(seed) else np.repeat(seeds, c.size))
+                            None if np.isscalar(seed) else np.repeat(seeds, c.size),
+                            record_before_s)
     return table, rec
 
 
 def saturation_per_run(recordings):
     """Per run_id the controller samples at the motor's force limit (0 or motor_force_max_N)
-    and at the damping floor, in the whole run and from the release command on (the pre-phase
-    clips at 0 N while the motor takes up the SE's slack); zeros for recordings without these
+    and at the damping floor, in the whole recording (the emulated rig's: from
+    ``hw.record_before_s`` before the release command) and from the release command on (the
+    pre-phase clips at 0 N while the motor takes up the SE's slack, mostly in its first
+    milliseconds, before the rule's recording starts); zeros for recordings without these
     columns (external data)."""
     import pandas as pd
 
@@ -748,15 +767,19 @@ def flag_points(points, recordings, force_column):
     return out
 
 
-def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed):
+def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed,
+              record_before_s=None):
     """QR_F on the rig: every force ``repeats`` times (run order: force-major); ``seed`` one
-    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    seed, or a list (then a ``seed`` column, runs seed-major); the table from
+    ``record_before_s`` before the release command on (None: the whole run)."""
     return _sweep(muscle, geometry, rig, "qrf", "F_ext_N", forces_N, repeats, t_release_s,
-                  t_after_s, seed)
+                  t_after_s, seed, record_before_s)
 
 
-def qrm_sweep(muscle, geometry, rig, masses_kg, repeats, t_release_s, t_after_s, seed):
+def qrm_sweep(muscle, geometry, rig, masses_kg, repeats, t_release_s, t_after_s, seed,
+              record_before_s=None):
     """QR_M on the rig: every mass ``repeats`` times (run order: mass-major); ``seed`` one
-    seed, or a list (then a ``seed`` column, runs seed-major)."""
+    seed, or a list (then a ``seed`` column, runs seed-major); the table from
+    ``record_before_s`` before the release command on (None: the whole run)."""
     return _sweep(muscle, geometry, rig, "qrm", "mass_kg", masses_kg, repeats, t_release_s,
-                  t_after_s, seed)
+                  t_after_s, seed, record_before_s)
