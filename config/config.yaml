@@ -77,8 +77,12 @@ hw:                       # the emulated hardware-in-the-loop rig (paper Sect. 2
                          0.43958178, 0.47621359, 0.51284541, 0.54947722, 0.58610904,
                          0.62274085, 0.65937267, 0.69600448, 0.7326363]
   scale_rig: true         # size hw.rig (the paper's, for 13.39 N) to each muscle (README)
+  # the rig's isometric pre-phase: this many D_PDE,max / k_SE (rounded up to 2 digits), at most
+  # t_release_s, at least record_before_s (a mouse EDL: 0.59 s; the rat's 3.2 s -> 3.0 s);
+  # null: t_release_s for every muscle
+  t_release_time_scales: 20
   record_before_s: 0.5    # recordings start this long before the release command (the
-                          # acquisition's pre-trigger; the pre-phase itself runs t_release_s)
+                          # acquisition's pre-trigger; the run itself starts with the pre-phase)
   qrf_record_after_s: 0.6 # recording length after the release command
   qrm_record_after_s: 2.0
   rig:                    # every value with its unit and where it comes from

@@ -124,8 +124,13 @@ def test_full_run_numbers_are_the_physics(finished):
     one = rec[rec["run_id"] == 0]
     np.testing.assert_allclose(np.diff(one["time_s"]), 1e-3, atol=1e-9)  # 1 kHz
     # the pre-trigger window: from hw.record_before_s before the release command (the run
-    # itself is emulated from -t_release_s)
+    # itself is emulated from the start of its pre-phase)
     assert one["time_s"].iloc[0] == -cfg["hw"]["record_before_s"] > -cfg["t_release_s"]
+    # the rig's pre-phase: 20 x the tiny muscle's 0.12 s = 2.4 s, cut to its t_release_s
+    prov = read_provenance(wd / "results" / M / "hw" / "qrf_recordings.parquet")
+    assert (cfg["hw"]["t_release_time_scales"] * par["D_PDE_max_N_s_m"]
+            / cfg["muscles"][M]["k_SE_N_m"] > cfg["t_release_s"])
+    assert prov["rig_release_s"] == cfg["t_release_s"]
     # the rig sized to the tiny muscle (hw.scale_rig): its linear encoder's step scales with
     # the muscle's length scale F_max / k_SE
     from qrmuscle.checks.config import rig_values

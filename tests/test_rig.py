@@ -347,3 +347,35 @@ def test_extraction_reads_only_what_it_uses(qrm_rec, qrf_rec, filt, tmp_path):
         pd.testing.assert_frame_equal(a, b)
     assert extract_recordings.recording_columns_used(["time_s", "y1_m", "y2_m", "force_N"]) == [
         "time_s", "y1_m", "y2_m", "force_N"]
+
+
+def test_a_fast_muscles_short_pre_phase_reaches_the_plateau_of_the_full_one(geometry):
+    """The rig's pre-phase in the muscle's time scale (timescales.rig_release_s): a mouse EDL
+    on its sized rig, released after its 0.59 s (20 x D_PDE,max / k_SE) instead of 3.0 s.  At
+    the release command its true SE force (150 runs, 5 forces x 10 repeats x 3 seeds) has the
+    mean of the 3.0 s runs' to within 3 standard errors of the difference (the noise draws
+    differ), and both are within 3 % of F_max; with 3 D_PDE,max / k_SE (0.09 s, e^-3 from the
+    plateau) they would not be."""
+    from qrmuscle.checks.config import rig_values
+    from qrmuscle.physics.theory import G_M_S2
+    from qrmuscle.physics.timescales import rig_release_s
+    from qrmuscle.protocols.build import muscle_from_row, parameters_row
+
+    zoo = yaml.safe_load((REPO / "config" / "muscles_zoo.yaml").read_text())["muscles"]
+    m = muscle_from_row(parameters_row("mouse_edl", zoo["mouse_edl"]), 1.0)
+    sized = rig.scale_to_muscle(rig.Rig.from_config(rig_values(config()["hw"]["rig"])),
+                                m.F_max_N, m.k_SE_N_m, m.D_PDE_max_N_s_m,
+                                0.0367 * m.F_max_N / G_M_S2)
+    forces = m.F_max_N * np.linspace(0.05, 0.95, 5)
+    short = rig_release_s(3.0, m.D_PDE_max_N_s_m, m.k_SE_N_m, 20, 0.5)
+    assert short == 0.59
+    at_release = {}
+    for t_rel in (short, 3.0, 0.09):
+        _, rec = rig.qrf_sweep(m, geometry, sized, forces, 10, t_rel, 0.1, seed=[1, 2, 3],
+                               record_before_s=0.05)
+        at_release[t_rel] = rec.true_force_N[:, np.nonzero(rec.time_s == 0.0)[0][0]]
+    a, b, c = at_release[short], at_release[3.0], at_release[0.09]
+    se = np.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
+    assert abs(a.mean() - b.mean()) < 3 * se
+    assert abs(a.mean() / m.F_max_N - 1) < 0.03 and abs(b.mean() / m.F_max_N - 1) < 0.03
+    assert b.mean() - c.mean() > 10 * se  # the test can tell a pre-phase that is too short

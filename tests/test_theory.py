@@ -287,3 +287,20 @@ def test_convergence_horizon_is_the_muscles_own_decay_time():
         _, slow, _ = ts.qrm_rates_1_s(F, R, D, k, m)
         exact = 3.6 * np.log(2.0 / 0.01) / np.min(slow)
         assert h == expected and exact <= h < exact * 1.1
+
+
+def test_rig_pre_phase_is_twenty_isometric_time_constants_within_its_bounds():
+    """The rig's isometric pre-phase (hw.t_release_time_scales = 20): 20 x D_PDE,max / k_SE
+    rounded up to two significant digits, cut to t_release_s and raised to the recording's
+    pre-trigger window.  The rat's 20 x 0.161 s = 3.2 s is cut to the paper's 3.0 s (its
+    recordings unchanged); the mouse EDL's 20 x 0.0291 s gives 0.59 s; a 2 ms muscle gets the
+    0.5 s window; None keeps t_release_s."""
+    from qrmuscle.physics import timescales as ts
+
+    _, D = theory.derive_pde_parameters(13.39, 2.68, 0.0416)
+    assert 20 * D / 2401.0 > 3.0 and ts.rig_release_s(3.0, D, 2401.0, 20, 0.5) == 3.0
+    _, D = theory.derive_pde_parameters(0.4, 0.1, 0.01375)
+    t = ts.rig_release_s(3.0, D, 1250.0, 20, 0.5)
+    assert t == 0.59 and 20 * D / 1250.0 <= t < 1.1 * 20 * D / 1250.0
+    assert ts.rig_release_s(3.0, 2.0, 1000.0, 20, 0.5) == 0.5  # tau 2 ms: 0.04 s -> the window
+    assert ts.rig_release_s(3.0, D, 1250.0, None, 0.5) == 3.0

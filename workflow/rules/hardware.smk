@@ -22,6 +22,7 @@ rule emulate_qrf:
         qrf=lambda w: muscle_qrf(config, w.muscle, "force_min_N", "steps", "repeats"),
         t_release_s=config["t_release_s"],
         record_before_s=config["hw"]["record_before_s"],
+        t_release_time_scales=config["hw"]["t_release_time_scales"],
         record_after_s=config["hw"]["qrf_record_after_s"],
         model=config["model"],
     script:
@@ -49,6 +50,7 @@ rule emulate_qrm:
         repeats=config["hw"]["qrm_repeats"],
         t_release_s=config["t_release_s"],
         record_before_s=config["hw"]["record_before_s"],
+        t_release_time_scales=config["hw"]["t_release_time_scales"],
         record_after_s=config["hw"]["qrm_record_after_s"],
         model=config["model"],
     script:

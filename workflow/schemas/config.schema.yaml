@@ -115,8 +115,8 @@ properties:
   hw:
     type: object
     additionalProperties: false
-    required: [seeds, qrm_repeats, scale_rig, record_before_s, qrf_record_after_s,
-               qrm_record_after_s, rig]
+    required: [seeds, qrm_repeats, scale_rig, t_release_time_scales, record_before_s,
+               qrf_record_after_s, qrm_record_after_s, rig]
     properties:
       seeds:
         type: array
@@ -131,6 +131,10 @@ properties:
         minItems: 1
         items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       scale_rig: {type: boolean, description: "size hw.rig (the paper's 13.39 N rig) to each muscle by rig.RIG_SCALING"}
+      t_release_time_scales:
+        type: [number, "null"]
+        minimum: 10
+        description: the rig's isometric pre-phase in D_PDE,max / k_SE (at most t_release_s, at least record_before_s); null for t_release_s (the bound 10 is the one t_release_s has, its plateau)
       record_before_s:
         type: number
         exclusiveMinimum: 0

@@ -65,6 +65,20 @@ def ceil_significant(x, digits=2):
     return float(np.ceil(x * 10.0**-e - 1e-9) / 10.0**-e)  # / 10^|e|: 50 / 10 is 5.0 exactly
 
 
+def rig_release_s(t_release_s, D_PDE_max_N_s_m, k_SE_N_m, n_time_scales, record_before_s):
+    """The emulated rig's isometric pre-phase (s) before its release command: ``n_time_scales``
+    x D_PDE,max / k_SE (``isometric_time_constant_s``: the force is then within
+    e^-n_time_scales of its plateau), rounded up to two significant digits, at least the
+    recording's pre-trigger window ``record_before_s`` and at most ``t_release_s`` (the
+    paper's 3 s).  A lab holds a fast muscle tetanic no longer than it needs (fatigue); the rig
+    then emulates no more of it: 20 x a mouse EDL's 0.029 s is 0.59 s, the rat's 3.2 s is cut
+    to t_release_s = 3.0 s, its recordings unchanged.  ``n_time_scales`` None: t_release_s."""
+    if n_time_scales is None:
+        return float(t_release_s)
+    t = ceil_significant(n_time_scales * isometric_time_constant_s(D_PDE_max_N_s_m, k_SE_N_m))
+    return float(min(float(t_release_s), max(float(record_before_s), t)))
+
+
 def qrm_convergence_horizon_s(F_max_N, R_PDE, D_PDE_max_N_s_m, k_SE_N_m, mass_kg, tolerance,
                               n_time_scales):
     """The fixed time after a QR_M release at which convergence is judged without a stop rule:
