@@ -351,11 +351,13 @@ def test_extraction_reads_only_what_it_uses(qrm_rec, qrf_rec, filt, tmp_path):
 
 def test_a_fast_muscles_short_pre_phase_reaches_the_plateau_of_the_full_one(geometry):
     """The rig's pre-phase in the muscle's time scale (timescales.rig_release_s): a mouse EDL
-    on its sized rig, released after its 0.59 s (20 x D_PDE,max / k_SE) instead of 3.0 s.  At
-    the release command its true SE force (150 runs, 5 forces x 10 repeats x 3 seeds) has the
-    mean of the 3.0 s runs' to within 3 standard errors of the difference (the noise draws
-    differ), and both are within 3 % of F_max; with 3 D_PDE,max / k_SE (0.09 s, e^-3 from the
-    plateau) they would not be."""
+    on its sized rig, held 0.59 s (20 x D_PDE,max / k_SE) instead of the protocol's 3.0 s,
+    with the 3.0 s runs' draws (``t_hold_s``: common random numbers).  The hold is a sample
+    grid from -0.59 s with the release command a sample, and at the release command the
+    true SE force of 150 runs (5 forces x 10 repeats x 3 seeds) differs from the 3.0 s runs'
+    by a mean within 3 standard errors of the paired differences (friction makes the held state
+    path-dependent, so single runs differ), both within 3 % of F_max.  Held 0.09 s (3 time
+    constants, e^-3 from the plateau) the mean is more than 10 standard errors low."""
     from qrmuscle.checks.config import rig_values
     from qrmuscle.physics.theory import G_M_S2
     from qrmuscle.physics.timescales import rig_release_s
@@ -369,13 +371,18 @@ def test_a_fast_muscles_short_pre_phase_reaches_the_plateau_of_the_full_one(geom
     forces = m.F_max_N * np.linspace(0.05, 0.95, 5)
     short = rig_release_s(3.0, m.D_PDE_max_N_s_m, m.k_SE_N_m, 20, 0.5)
     assert short == 0.59
-    at_release = {}
-    for t_rel in (short, 3.0, 0.09):
-        _, rec = rig.qrf_sweep(m, geometry, sized, forces, 10, t_rel, 0.1, seed=[1, 2, 3],
-                               record_before_s=0.05)
-        at_release[t_rel] = rec.true_force_N[:, np.nonzero(rec.time_s == 0.0)[0][0]]
-    a, b, c = at_release[short], at_release[3.0], at_release[0.09]
-    se = np.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
-    assert abs(a.mean() - b.mean()) < 3 * se
+    at_release, releases = {}, {}
+    for hold in (short, None, 0.09):
+        _, rec = rig.qrf_sweep(m, geometry, sized, forces, 10, 3.0, 0.1, seed=[1, 2, 3],
+                               record_before_s=0.05, t_hold_s=hold)
+        assert rec.time_s[0] == -(hold or 3.0) and np.count_nonzero(rec.time_s == 0.0) == 1
+        at_release[hold] = rec.true_force_N[:, np.nonzero(rec.time_s == 0.0)[0][0]]
+        releases[hold] = rec.release_s  # a per-run draw: the same for every hold
+    np.testing.assert_array_equal(releases[short], releases[None])
+    a, b, c = at_release[short], at_release[None], at_release[0.09]
+    se = (a - b).std(ddof=1) / np.sqrt(a.size)
+    assert abs((a - b).mean()) < 3 * se
     assert abs(a.mean() / m.F_max_N - 1) < 0.03 and abs(b.mean() / m.F_max_N - 1) < 0.03
-    assert b.mean() - c.mean() > 10 * se  # the test can tell a pre-phase that is too short
+    assert (b - c).mean() > 10 * (b - c).std(ddof=1) / np.sqrt(b.size)  # it can tell a short hold
+    with pytest.raises(ValueError, match="not a whole number"):
+        rig.qrf_sweep(m, geometry, sized, forces[:1], 1, 3.0, 0.1, seed=1, t_hold_s=0.0905)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
+from qrmuscle.io.artefacts import write_parquet
 from qrmuscle.studies import zoo
 
 
@@ -20,6 +21,8 @@ def _artefacts(root, muscle):
                   "negative_tension": [False, True]}).to_parquet(r / "hw" / "qrm_points.parquet")
     pd.DataFrame({"n_motor_saturated_after_release": [0], "n_damping_floor": [1],
                   "negative_tension": [False]}).to_parquet(r / "hw" / "qrf_points.parquet")
+    write_parquet(r / "hw" / "qrf_recordings.parquet", {"time_s": [-0.5, 0.0]},
+                  {"test": True, "rig_release_s": 0.59})
     fits = [{"dataset": d, "D_PDE_max_N_s_m": 240.0, "R_PDE": 0.2, "r_squared": 0.99,
              "trusted": d != "hw_qrm", "trust_reason": "" if d != "hw_qrm" else "at bound: R_PDE"}
             for d in zoo.FIT_DATASETS]
@@ -38,6 +41,7 @@ def test_row_and_page_come_from_the_artefacts(tmp_path):
     assert row["_cpu"] == pytest.approx(3.75)  # its own jobs only, not 'other'
     assert row["masses_kg"] == "0.1–0.8" and row["kappa_at_vmax"] == "0.800–0.900"
     assert row["t_vmax_ms"] == "4–20"
+    assert row["rig pre-phase s"] == "0.59"  # the recording's provenance
     assert row["rig runs: saturated after release / at damping floor / negative tension"] == (
         "1 / 1 / 1 of 3")
     assert "not trusted** (at bound: R_PDE)" in row["fit hw_qrm"]

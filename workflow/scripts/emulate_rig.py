@@ -29,22 +29,24 @@ if params.scale_rig:  # the paper's rig sized for this muscle (rig.RIG_SCALING; 
     rig = scale_to_muscle(rig, muscle.F_max_N, muscle.k_SE_N_m, muscle.D_PDE_max_N_s_m,
                           min(params.hw_masses_kg))
     log.info("rig sized for %s: %s", muscle.name, rig)
-# the isometric pre-phase: t_release_s, or hw.t_release_time_scales x D_PDE,max / k_SE if shorter
-t_release_s = rig_release_s(params.t_release_s, muscle.D_PDE_max_N_s_m, muscle.k_SE_N_m,
-                            params.t_release_time_scales, params.record_before_s)
-log.info("isometric pre-phase on the rig: %g s (t_release_s %g s)", t_release_s,
+# the isometric hold: t_release_s, or hw.t_release_time_scales x D_PDE,max / k_SE if shorter,
+# with the t_release_s runs' noise and per-run draws (common random numbers)
+t_hold_s = rig_release_s(params.t_release_s, muscle.D_PDE_max_N_s_m, muscle.k_SE_N_m,
+                         params.t_release_time_scales, params.record_before_s)
+log.info("isometric pre-phase on the rig: %g s (t_release_s %g s)", t_hold_s,
          params.t_release_s)
 if params.kind == "qrf":
     forces_N = qrf_forces_N(muscle.F_max_N, params.qrf["force_min_N"], params.qrf["steps"])
-    table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"], t_release_s,
-                         params.record_after_s, params.seeds, params.record_before_s)
+    table, _ = qrf_sweep(muscle, geometry, rig, forces_N, params.qrf["repeats"],
+                         params.t_release_s, params.record_after_s, params.seeds,
+                         params.record_before_s, t_hold_s)
     kind = "hw_qrf_recordings"
 else:
     table, _ = qrm_sweep(muscle, geometry, rig, np.asarray(params.hw_masses_kg), params.repeats,
-                         t_release_s, params.record_after_s, params.seeds,
-                         params.record_before_s)
+                         params.t_release_s, params.record_after_s, params.seeds,
+                         params.record_before_s, t_hold_s)
     kind = "hw_qrm_recordings"
 log.info("%s: %d runs (%d seeds), %d samples", params.kind, int(table["run_id"].max()) + 1,
          len(params.seeds), table["run_id"].size)
 write_parquet(snakemake.output.recordings, table,
-              prov(snakemake, kind, seed=list(params.seeds), extra={"rig_release_s": t_release_s}))
+              prov(snakemake, kind, seed=list(params.seeds), extra={"rig_release_s": t_hold_s}))

@@ -362,8 +362,11 @@ class _RunValues:
     c3: np.ndarray  # load-side viscous friction (N s/m)
 
 
-def _run_values(rig: Rig, load_kind, load, n_ticks, rng) -> _RunValues:
+def _run_values(rig: Rig, load_kind, load, n_ticks, rng, n_drawn=None) -> _RunValues:
+    """The per-run draws.  ``n_drawn`` (>= n_ticks): the noise stream is drawn for that many
+    ticks and the run takes its last n_ticks (a shorter hold with the full protocol's draws)."""
     n = load.size
+    n_drawn = n_ticks if n_drawn is None else int(n_drawn)
 
     def scatter(x):  # x: a scalar or one value per run (design studies)
         if rig.friction_variation <= 0 or np.all(np.asarray(x) == 0):
@@ -373,7 +376,7 @@ def _run_values(rig: Rig, load_kind, load, n_ticks, rng) -> _RunValues:
     Fc1, c1 = scatter(rig.motor_coulomb_N), scatter(rig.motor_viscous_N_s_m)
     Fc2 = scatter(rig.carriage_coulomb_N)
     release = np.maximum(0.0, rig.magnet_delay_s + rig.magnet_jitter_s * rng.standard_normal(n))
-    noise = rig.loadcell_noise_N * rng.standard_normal((n, n_ticks))
+    noise = (rig.loadcell_noise_N * rng.standard_normal((n, n_drawn)))[:, n_drawn - n_ticks:]
     return _RunValues(Fc1, c1, Fc2, release, noise, *_load_side(rig, load_kind, load, scatter))
 
 
@@ -542,7 +545,7 @@ def recording_chain_velocity_m_s(y_m, rate_Hz, cutoff_Hz, order):
 
 
 def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s, rng,
-            compiled=True):
+            compiled=True, t_hold_s=None):
     """Run the rig for n conditions at once and return its 1 kHz recordings.
 
     load_kind: "qrf" (``load`` = F_ext_N per run, second motor) or "qrm" (``load`` =
@@ -550,15 +553,26 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     to t_after_s after the release command.  Per tick: sensors, controller, one period of
     the plant (``rig.substeps`` RK4 substeps).  ``compiled``: the time loop of
     ``rig.kernel`` (numba), else this module's NumPy loop; the two make the same bits
-    (tests/test_rig_kernel.py).
+    (tests/test_rig_kernel.py).  ``t_hold_s`` (at most t_release_s; None: t_release_s): a
+    shorter isometric hold (``timescales.rig_release_s``), the run starting at -t_hold_s with
+    the t_release_s run's draws (common random numbers): every per-run draw is the same, and
+    the load cell's noise at each time is the one the full run has there.
     """
     load = np.asarray(load, dtype=float)
     n = load.size
     dt = 1.0 / rig.control_rate_Hz
-    n_ticks = int(round((t_release_s + t_after_s) * rig.control_rate_Hz)) + 1
-    time = np.round(-t_release_s + dt * np.arange(n_ticks), 9)
+    rate = rig.control_rate_Hz
+    n_drawn = int(round((t_release_s + t_after_s) * rate)) + 1
+    if t_hold_s is not None and t_hold_s > t_release_s:
+        raise ValueError(f"t_hold_s = {t_hold_s} s is longer than t_release_s = {t_release_s} s")
+    t_start_s = t_release_s if t_hold_s is None else float(t_hold_s)
+    if t_hold_s is not None and abs(t_start_s * rate - round(t_start_s * rate)) > 1e-6:
+        raise ValueError(f"t_hold_s = {t_hold_s} s is not a whole number of the controller's "
+                         f"{dt:g} s periods (the release command must be a sample)")
+    n_ticks = int(round((t_start_s + t_after_s) * rate)) + 1
+    time = np.round(-t_start_s + dt * np.arange(n_ticks), 9)
     h = dt / rig.substeps
-    rv = _run_values(rig, load_kind, load, n_ticks, rng)
+    rv = _run_values(rig, load_kind, load, n_ticks, rng, n_drawn)
     mech = _Mechanics(rig, muscle, geometry, load_kind, load, rv)
     ctrl = _Controller(rig, muscle, n)
     p = _initial_plant(rig, geometry, load_kind, load, rv.F3_const)
@@ -714,17 +728,17 @@ def recording_table(rec: Recording, condition_name, conditions, repeats, seeds=N
 
 
 def _sweep(muscle, geometry, rig, kind, name, conditions, repeats, t_release_s, t_after_s,
-           seed, record_before_s=None):
+           seed, record_before_s=None, t_hold_s=None):
     """Every condition ``repeats`` times (condition-major) for one seed or a list of seeds
     (seed-major blocks, all runs advanced together; each block's noise is its seed's alone).
     The table keeps the samples from ``record_before_s`` before the release command on (None:
-    the whole run); the returned Recording has the whole run."""
+    the whole run); the returned Recording has the whole run.  ``t_hold_s``: ``emulate``'s."""
     c = np.repeat(np.asarray(conditions, dtype=float), repeats)
     rep = np.tile(np.arange(repeats), len(conditions))
     seeds = [int(seed)] if np.isscalar(seed) else [int(x) for x in seed]
     rng = _StackedNormal([seeded_rng(x, muscle.name, kind) for x in seeds], [c.size] * len(seeds))
     rec = emulate(muscle, geometry, rig, kind, np.tile(c, len(seeds)), t_release_s, t_after_s,
-                  rng)
+                  rng, t_hold_s=t_hold_s)
     table = recording_table(rec, name, np.tile(c, len(seeds)), np.tile(rep, len(seeds)),
                             None if np.isscalar(seed) else np.repeat(seeds, c.size),
                             record_before_s)
@@ -768,18 +782,20 @@ def flag_points(points, recordings, force_column):
 
 
 def qrf_sweep(muscle, geometry, rig, forces_N, repeats, t_release_s, t_after_s, seed,
-              record_before_s=None):
+              record_before_s=None, t_hold_s=None):
     """QR_F on the rig: every force ``repeats`` times (run order: force-major); ``seed`` one
     seed, or a list (then a ``seed`` column, runs seed-major); the table from
-    ``record_before_s`` before the release command on (None: the whole run)."""
+    ``record_before_s`` before the release command on (None: the whole run); ``t_hold_s``: a
+    shorter isometric hold with the t_release_s runs' draws (``emulate``)."""
     return _sweep(muscle, geometry, rig, "qrf", "F_ext_N", forces_N, repeats, t_release_s,
-                  t_after_s, seed, record_before_s)
+                  t_after_s, seed, record_before_s, t_hold_s)
 
 
 def qrm_sweep(muscle, geometry, rig, masses_kg, repeats, t_release_s, t_after_s, seed,
-              record_before_s=None):
+              record_before_s=None, t_hold_s=None):
     """QR_M on the rig: every mass ``repeats`` times (run order: mass-major); ``seed`` one
     seed, or a list (then a ``seed`` column, runs seed-major); the table from
-    ``record_before_s`` before the release command on (None: the whole run)."""
+    ``record_before_s`` before the release command on (None: the whole run); ``t_hold_s``: a
+    shorter isometric hold with the t_release_s runs' draws (``emulate``)."""
     return _sweep(muscle, geometry, rig, "qrm", "mass_kg", masses_kg, repeats, t_release_s,
-                  t_after_s, seed, record_before_s)
+                  t_after_s, seed, record_before_s, t_hold_s)

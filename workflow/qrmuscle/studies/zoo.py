@@ -83,6 +83,9 @@ def muscle_row(results: Path, muscle: str) -> dict:
         "masses_kg": f"{sim['mass_kg'].min():.3g}–{sim['mass_kg'].max():.3g}",
         "kappa_at_vmax": f"{sim['kappa_at_vmax'].min():.3f}–{sim['kappa_at_vmax'].max():.3f}",
         "t_vmax_ms": f"{1e3 * sim['t_vmax_s'].min():.3g}–{1e3 * sim['t_vmax_s'].max():.3g}",
+        # the rig's isometric pre-phase (timescales.rig_release_s), from the recording's own
+        # provenance ("?" for a recording made before it carried it)
+        "rig pre-phase s": _rig_release(r / "hw" / "qrf_recordings.parquet"),
     }
     out.update({f"fit {d}": _fit_cell(fits, d) for d in FIT_DATASETS})
     out["rig runs: saturated after release / at damping floor / negative tension"] = (
@@ -90,6 +93,13 @@ def muscle_row(results: Path, muscle: str) -> dict:
     out["CPU s (jobs)"] = f"{cpu:.1f} ({jobs})"
     out["_cpu"], out["_wall"] = cpu, wall
     return out
+
+
+def _rig_release(recording: Path) -> str:
+    from ..io.artefacts import read_provenance
+
+    t = read_provenance(recording).get("rig_release_s")
+    return "?" if t is None else f"{t:g}"
 
 
 def zoo_muscles(zoo_yaml: Path) -> list[str]:
@@ -105,7 +115,7 @@ def render(rows: list[dict]) -> str:
         return head + "".join("| " + " | ".join(str(r[c]) for c in cols) + " |\n" for r in rows)
 
     first = ["muscle", "F_max_N", "k_SE_N_m", "R_PDE", "D_PDE_max_N_s_m", "masses_kg",
-             "kappa_at_vmax", "t_vmax_ms",
+             "kappa_at_vmax", "t_vmax_ms", "rig pre-phase s",
              "rig runs: saturated after release / at damping floor / negative tension",
              "CPU s (jobs)"]
     second = ["muscle"] + [f"fit {d}" for d in FIT_DATASETS]
