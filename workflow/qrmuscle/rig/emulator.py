@@ -562,14 +562,14 @@ def emulate(muscle, geometry, rig: Rig, load_kind, load, t_release_s, t_after_s,
     n = load.size
     dt = 1.0 / rig.control_rate_Hz
     rate = rig.control_rate_Hz
-    n_drawn = int(round((t_release_s + t_after_s) * rate)) + 1
+    n_drawn = round((t_release_s + t_after_s) * rate) + 1
     if t_hold_s is not None and t_hold_s > t_release_s:
         raise ValueError(f"t_hold_s = {t_hold_s} s is longer than t_release_s = {t_release_s} s")
     t_start_s = t_release_s if t_hold_s is None else float(t_hold_s)
     if t_hold_s is not None and abs(t_start_s * rate - round(t_start_s * rate)) > 1e-6:
         raise ValueError(f"t_hold_s = {t_hold_s} s is not a whole number of the controller's "
                          f"{dt:g} s periods (the release command must be a sample)")
-    n_ticks = int(round((t_start_s + t_after_s) * rate)) + 1
+    n_ticks = round((t_start_s + t_after_s) * rate) + 1
     time = np.round(-t_start_s + dt * np.arange(n_ticks), 9)
     h = dt / rig.substeps
     rv = _run_values(rig, load_kind, load, n_ticks, rng, n_drawn)
