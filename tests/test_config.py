@@ -111,6 +111,10 @@ def test_qrf_forces_are_19_steps_below_F_max():
         (("muscles", "rat_gastrocnemius", "masses_kg"), [0.1, 1.5],
          "muscles.rat_gastrocnemius.masses_kg", "mass 1.5 kg of muscle 'rat_gastrocnemius'",
          "bound: mass < 1.36493 kg"),
+        (("hw", "t_release_time_scales"), 5, "hw.t_release_time_scales", "5",
+         "less than the minimum of 10"),
+        (("hw", "record_before_s"), 0.0, "hw.record_before_s", "0.0",
+         "less than or equal to the minimum of 0"),
     ],
 )
 def test_bad_values_are_refused_naming_key_and_bound(path, value, key, value_text, bound):
