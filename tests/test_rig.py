@@ -280,6 +280,25 @@ def test_streams_per_muscle_and_dataset(muscle, geometry, default_rig, qrf_rec, 
     assert not np.array_equal(a, b)
 
 
+def _assert_same_points(kind, reference, other, filt):
+    """The points extracted from ``other`` (4 runs of a QR_F or QR_M recording) are those of
+    ``reference`` to the bit, the kappa_v iso-points of a QR_M too (and there are some);
+    returns the reference's points."""
+    if kind == "qrf":
+        want = extract_recordings.recordings_qrf_points(reference, 0.2, filt)
+        got = extract_recordings.recordings_qrf_points(other, 0.2, filt)
+    else:
+        want = extract_recordings.recordings_qrm_points(reference, filt, 0.05)
+        got = extract_recordings.recordings_qrm_points(other, filt, 0.05)
+        ka = extract_recordings.recordings_kappa_points(reference, filt, [0.5], 1e-4)
+        assert len(ka) > 0
+        pd.testing.assert_frame_equal(
+            extract_recordings.recordings_kappa_points(other, filt, [0.5], 1e-4), ka)
+    assert len(want) == 4
+    pd.testing.assert_frame_equal(got, want)
+    return want
+
+
 def test_a_pre_trigger_window_keeps_the_whole_runs_samples_and_points(muscle, geometry,
                                                                        default_rig, qrm_rec,
                                                                        qrf_rec, filt):
@@ -302,18 +321,8 @@ def test_a_pre_trigger_window_keeps_the_whole_runs_samples_and_points(muscle, ge
         for c, v in part.items():
             np.testing.assert_array_equal(v, whole[c][keep], err_msg=c)
         a, b = pd.DataFrame(whole), pd.DataFrame(part)
-        if kind == "qrf":
-            pa = extract_recordings.recordings_qrf_points(a, 0.2, filt)
-            pb = extract_recordings.recordings_qrf_points(b, 0.2, filt)
-        else:
-            pa = extract_recordings.recordings_qrm_points(a, filt, 0.05)
-            pb = extract_recordings.recordings_qrm_points(b, filt, 0.05)
-            ka = extract_recordings.recordings_kappa_points(a, filt, [0.5], 1e-4)
-            assert len(ka) > 0
-            pd.testing.assert_frame_equal(
-                extract_recordings.recordings_kappa_points(b, filt, [0.5], 1e-4), ka)
-        assert len(pa) == 4 and np.isfinite(pa["force_isometric_N"]).all()
-        pd.testing.assert_frame_equal(pb, pa)
+        pa = _assert_same_points(kind, a, b, filt)
+        assert np.isfinite(pa["force_isometric_N"]).all()
         sa, sb = rig.saturation_per_run(a), rig.saturation_per_run(b)
         for c in ("n_motor_saturated_after_release", "n_damping_floor_after_release"):
             pd.testing.assert_series_equal(sb[c], sa[c])
@@ -332,19 +341,7 @@ def test_extraction_reads_only_what_it_uses(qrm_rec, qrf_rec, filt, tmp_path):
         cols = extract_recordings.recording_columns_used(parquet_columns(path))
         assert {"v2_m_s", "v1_m_s", "force_N"} <= set(cols)
         assert not {"y1_m", "y2_m"} & set(cols)
-        whole, part = read_parquet(path), read_parquet(path, columns=cols)
-        if kind == "qrf":
-            a = extract_recordings.recordings_qrf_points(whole, 0.2, filt)
-            b = extract_recordings.recordings_qrf_points(part, 0.2, filt)
-        else:
-            a = extract_recordings.recordings_qrm_points(whole, filt, 0.05)
-            b = extract_recordings.recordings_qrm_points(part, filt, 0.05)
-            ka = extract_recordings.recordings_kappa_points(whole, filt, [0.5], 1e-4)
-            assert len(ka) > 0
-            pd.testing.assert_frame_equal(
-                extract_recordings.recordings_kappa_points(part, filt, [0.5], 1e-4), ka)
-        assert len(a) == 4
-        pd.testing.assert_frame_equal(a, b)
+        _assert_same_points(kind, read_parquet(path), read_parquet(path, columns=cols), filt)
     assert extract_recordings.recording_columns_used(["time_s", "y1_m", "y2_m", "force_N"]) == [
         "time_s", "y1_m", "y2_m", "force_N"]
 
