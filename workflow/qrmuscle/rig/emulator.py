@@ -693,7 +693,7 @@ class _StackedNormal:
 def record_start_index(time_s, record_before_s=None) -> int:
     """The first sample a recording keeps: the first at or after ``-record_before_s`` (the
     acquisition's pre-trigger before the release command at t = 0); 0 (the whole run, from
-    -t_release_s) for None."""
+    the start of its isometric hold) for None."""
     if record_before_s is None:
         return 0
     return int(np.searchsorted(time_s, -float(record_before_s) - 1e-9))
