@@ -29,15 +29,6 @@ def se_force_N(y1_m, y2_m, k_SE_N_m, l_SE0_m):
     return k_SE_N_m * np.maximum(0.0, y2_m - y1_m - l_SE0_m)  # Eq. 16
 
 
-def se_force_mode_N(y1_m, y2_m, k_SE_N_m, l_SE0_m, taut):
-    """Eq. 16 with the branch fixed by ``taut`` (1: taut, 0: slack).
-
-    Used inside an integration step; its smooth extension past the kink is only ever
-    evaluated up to the located switching event.
-    """
-    return taut * k_SE_N_m * (y2_m - y1_m - l_SE0_m)  # Eq. 16, branch chosen by mode
-
-
 def ae_force_N(q_AE, F_max_N):
     """Active element force, Eq. 6: F_AE = q_AE * F_AE,max."""
     return q_AE * F_max_N  # Eq. 6
@@ -81,12 +72,6 @@ def lengths_m(y, k_SE_N_m, l_SE0_m):
     """(y1, y2) in metres from integration states (..., 3): y2 = y1 + l_SE0 + u / k_SE."""
     y1 = y[..., 0]
     return y1, y1 + l_SE0_m + y[..., 1] / k_SE_N_m
-
-
-def state_from_lengths(y1_m, y2_m, v2_m_s, k_SE_N_m, l_SE0_m):
-    """Integration state [y1, u, v2] from CE coordinates (inverse of ``lengths_m``)."""
-    u = k_SE_N_m * (np.asarray(y2_m) - np.asarray(y1_m) - l_SE0_m)
-    return np.stack(np.broadcast_arrays(y1_m, u, v2_m_s), axis=-1).astype(float)
 
 
 def rhs_isometric(t, y, p):

@@ -313,11 +313,6 @@ def identify(problem: Problem, theta_true, theta_start, bounds, max_iterations, 
 # --- observations --------------------------------------------------------------------------
 
 
-def observations_from_predictions(problem_kinds, conditions, values, sigmas):
-    return pd.DataFrame({"kind": problem_kinds, "condition": conditions, "value": values,
-                         "sigma": sigmas})
-
-
 def synthetic_observations(base, geometry, solver, protocol, theta, qrf_forces_N, qrf_repeats,
                            qrm_masses_kg, qrm_repeats, sigma_v_m_s, sigma_t_s, rng=None):
     """Simulated data: the model's observables at ``theta``, each condition ``repeats`` times,
