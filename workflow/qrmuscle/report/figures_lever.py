@@ -137,6 +137,7 @@ def predictions_figure(ds, out, protocol="free", peer_source=None):
     worst trial framed; and the per-trial errors, ours against the peer's.  The title says
     whether the runs were fitted (in-sample) or never fitted (predicted)."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     runs = [(j, r) for j, r in enumerate(ds.runs) if r.protocol == protocol]
     if not runs:
@@ -166,6 +167,9 @@ def predictions_figure(ds, out, protocol="free", peer_source=None):
         ax.set_title(f"{r.file.split('_OR')[0].replace(ds.name.split('_')[-1] + '_', '')}: "
                      f"{errs[i]:.2g} %", fontsize=6.5)
         ax.tick_params(labelsize=5)
+        # few tick labels a panel: legible at 5 pt, and text is most of the figure's drawing
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.yaxis.set_major_locator(MaxNLocator(3))
         if i == worst:
             for s in ax.spines.values():
                 s.set_color("C3")
