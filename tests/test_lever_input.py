@@ -70,7 +70,7 @@ def _fast_ramp(df):
 def test_a_fast_step_ramp_is_read_and_its_plateau_lies_on_its_ramp(tmp_path):
     ds = load_dataset(_dataset(tmp_path, edits={SR: _fast_ramp}))
     run = next(r for r in ds.runs if r.file == SR)
-    i, j = lf.sr_window(run)
+    i, j = lf.classic_sr_window(run)
     t = run.t_s
     assert 0.305 <= t[i] and t[j - 1] <= 0.345, (t[i], t[j - 1])  # on the ramp
     v = np.polyfit(t[i:j], run.L_m[i:j], 1)[0]

@@ -447,12 +447,15 @@ def _active_part(run):
     return a + int(on[0]), a + int(on[-1]) + 1
 
 
-def qr_windows(run):
-    """(pre, post) sample windows (5 samples each) of a quick release, as the peer's: the
-    step is the fastest shortening within the tetanus; pre: the last sample before it where
-    the length falls at less than 5 % of the step's peak rate; post: the first sample from
-    the step's peak on where the force rises again (its minimum); 2 samples before and 3
-    from each point."""
+def classic_qr_windows(run):
+    """The simple classic analysis' (pre, post) sample windows (5 samples each) of a quick
+    release, the project's first reading of the peer's: the step is the fastest shortening
+    within the tetanus; pre: the last sample before it where the length falls at less than
+    5 % of the step's peak rate; post: the first sample from the step's peak on where the
+    force rises again (its minimum); 2 samples before and 3 from each point.  The
+    traditional method has its own, closer to the peer's code (``traditional.qr_windows``,
+    which reproduce its published estimates); these stay so the classic rows stay what they
+    were."""
     a, b = _active_part(run)
     dL = np.gradient(run.L_m)
     i_step = a + int(np.argmin(dL[a:b]))
@@ -484,8 +487,9 @@ def ramp_end(run, i_step, n_s):
     return b if b - last <= n_s else last
 
 
-def sr_window(run):
-    """The step-ramp's plateau: the 10-sample window of least mean |dF/dt| (force smoothed
+def classic_sr_window(run):
+    """The simple classic analysis' step-ramp plateau (``traditional.sr_window``: the
+    traditional method's): the 10-sample window of least mean |dF/dt| (force smoothed
     over 10 ms) within the first 70 % of the ramp (from the step's end to where the lever
     stops shortening, ``ramp_end``: the stimulation's offset where the ramp runs to it, the
     ramp's own end where a fast ramp ends earlier and the length then holds)."""
@@ -521,7 +525,7 @@ def classic(ds, F_max_N=None):
     sr = [r for r in ds.fitted() if r.protocol == "step_ramp"]
     steps = []
     for r in qr:
-        (p0, p1), (q0, q1) = qr_windows(r)
+        (p0, p1), (q0, q1) = classic_qr_windows(r)
         steps.append({"file": r.file, "F_pre_N": r.F_N[p0:p1].mean(),
                       "F_post_N": r.F_N[q0:q1].mean(), "L_pre_m": r.L_m[p0:p1].mean(),
                       "L_post_m": r.L_m[q0:q1].mean(), "i_pre": p0, "i_post": q0})
@@ -562,7 +566,7 @@ def classic(ds, F_max_N=None):
     # force-velocity: the ramps' plateaus, Eq. 7 with kappa_v = 0 (F_max fixed)
     pts = []
     for r in sr:
-        i, j = sr_window(r)
+        i, j = classic_sr_window(r)
         v = float(np.polyfit(r.t_s[i:j], r.L_m[i:j], 1)[0])
         pts.append({"file": r.file, "force_N": float(r.F_N[i:j].mean()), "velocity_m_s": v,
                     "i_start": i})
