@@ -50,3 +50,25 @@ def test_fit_on_hyperbola_trusted_and_linear_data_at_bound_untrusted():
     lin = fit_hyperbola(F, -0.01 * (13.39 - F), 13.39, 300.0, 0.3, (1.0, 1e5), (0.001, 0.999),
                         0.5)
     assert "R_PDE" in lin["at_bound"] and not lin["trusted"]
+
+
+def test_r_squared_along_the_force_axis_reads_the_same_curve_the_other_way():
+    """r_squared_force_axis: 1 on points of the hyperbola; on noisy velocities it is
+    1 - SS_res / SS_tot of the forces, each residual the point's force minus Eq. 7's force at
+    the point's velocity (``hyperbola_force_N``), computed here from the fitted D and R, and
+    it differs from the velocity R^2: near F_max the curve is steep in F(v), so the same
+    velocity scatter weighs more along the force axis (the QR_F reading of issue 36)."""
+    from qrmuscle.physics.theory import hyperbola_force_N
+
+    F = np.linspace(0.9, 12.7, 19)
+    v = hyperbola_velocity_m_s(F, 13.39, 474.0, 0.15, 0.0)
+    exact = fit_hyperbola(F, v, 13.39, 300.0, 0.3, (1.0, 1e5), (0.001, 0.999), 0.5)
+    assert exact["r_squared"] == pytest.approx(1.0, abs=1e-12)
+    assert exact["r_squared_force_axis"] == pytest.approx(1.0, abs=1e-10)
+
+    v_noisy = v + np.random.default_rng(3).normal(0.0, 0.004, F.size)
+    r = fit_hyperbola(F, v_noisy, 13.39, 300.0, 0.3, (1.0, 1e5), (0.001, 0.999), 0.5)
+    F_curve = hyperbola_force_N(v_noisy, 13.39, r["D_PDE_max_N_s_m"], r["R_PDE"], 0.0)
+    by_hand = 1.0 - np.sum((F - F_curve) ** 2) / np.sum((F - F.mean()) ** 2)
+    assert r["r_squared_force_axis"] == pytest.approx(by_hand, rel=1e-12)
+    assert r["r_squared_force_axis"] < r["r_squared"] < 1.0

@@ -98,7 +98,8 @@ def test_an_independent_refit_of_the_hardware_artefacts_agrees(default_run):
     """The per-seed hardware fits (hw/seed_fits.parquet, lmfit) against a refit written here
     from Eq. 7 with scipy's least_squares, on the points the artefacts' own flags keep (no
     negative tension, no QR_F read-out flag): D within 1e-5 relative, R and R^2 within 1e-5,
-    and the same point counts."""
+    and the same point counts; and the R^2 of the artefact's curve along the force axis, from
+    Eq. 7 solved for F here, within 1e-9."""
     from scipy.optimize import least_squares
 
     par = read_parquet(default_run / "parameters.parquet").iloc[0]
@@ -126,6 +127,10 @@ def test_an_independent_refit_of_the_hardware_artefacts_agrees(default_run):
             assert r.x[0] == pytest.approx(f["D_PDE_max_N_s_m"], rel=1e-5)
             assert r.x[1] == pytest.approx(f["R_PDE"], abs=1e-5)
             assert r2 == pytest.approx(f["r_squared"], abs=1e-5)
+            D, R = f["D_PDE_max_N_s_m"], f["R_PDE"]
+            F_eq7 = (Fm + v * D * R) / (1.0 - v * D * (1.0 - R) / Fm)  # Eq. 7 for F
+            r2_F = 1.0 - np.sum((F - F_eq7) ** 2) / np.sum((F - F.mean()) ** 2)
+            assert r2_F == pytest.approx(f["r_squared_force_axis"], abs=1e-9)
 
 
 def test_calibration_doc_calibrated_values_are_the_config():
@@ -220,9 +225,10 @@ def test_readme_figure_is_the_default_runs_fig7(default_run):
 
 
 def test_docs_run_numbers_are_the_artefacts(default_run):
-    """docs/muscle_zoo.md's rig counts and docs/calibration.md's frictionless-rig sentence,
-    rendered from the fresh run's artefacts."""
-    from qrmuscle.report.readme_numbers import frictionless_rig_numbers, rig_saturation_numbers
+    """docs/muscle_zoo.md's rig counts, docs/calibration.md's frictionless-rig sentence and
+    its line on the axis of R^2, rendered from the fresh run's artefacts."""
+    from qrmuscle.report.readme_numbers import (frictionless_rig_numbers,
+                                                r_squared_axis_numbers, rig_saturation_numbers)
 
     zoo = " ".join((REPO / "docs" / "muscle_zoo.md").read_text().split())
     for name, text in rig_saturation_numbers(default_run).items():
@@ -230,6 +236,9 @@ def test_docs_run_numbers_are_the_artefacts(default_run):
     cal = " ".join((REPO / "docs" / "calibration.md").read_text().split())
     text = frictionless_rig_numbers(default_run)
     assert text in cal, f"docs/calibration.md lacks {text!r}"
+    assert_marked_exactly((REPO / "docs" / "calibration.md").read_text(),
+                          {"axis_r2": r_squared_axis_numbers(default_run)},
+                          "docs/calibration.md")
 
 
 def test_no_marked_number_is_unchecked():
@@ -237,7 +246,7 @@ def test_no_marked_number_is_unchecked():
     names = {"manifold_kappa", "manifold_residual", "sim_qrf", "sim_both", "hw_qrf",
              "untrusted", "fit_convergence", "design_friction", "design_encoder",
              "design_untrusted",
-             "known_summary", "rig_verdict", "known_row"}
+             "known_summary", "rig_verdict", "known_row", "axis_r2"}
     for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
         unknown = set(marked_numbers(path.read_text())) - names
         assert not unknown, f"{path.name}: marked numbers nobody checks: {unknown}"

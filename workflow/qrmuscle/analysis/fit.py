@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.theory import hyperbola_velocity_m_s
+from ..physics.theory import hyperbola_force_N, hyperbola_velocity_m_s
 
 # A parameter whose estimate lies within this relative distance of a bound is "at the bound".
 AT_BOUND_REL = 1e-6
@@ -72,7 +72,11 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_PDE_max_init_N_s_m, R_PDE_in
     acceleration vanishes (true for the model, not for a rig whose sensor and wire have mass).
     Returns a dict with estimates, standard errors (NaN when lmfit cannot estimate them),
     R^2 = 1 - SS_res/SS_tot of the velocities, the point count and the fit's quality
-    (``fit_quality``: at_bound, dof, trusted, trust_reason).
+    (``fit_quality``: at_bound, dof, trusted, trust_reason).  ``r_squared_force_axis`` reads
+    the same fitted curve along the other axis: 1 - SS_res/SS_tot of the forces, the
+    residual of each point being its force minus Eq. 7's force at its velocity (the paper
+    quotes an R^2 for its Eq. 7 fits without saying along which axis: reported, never
+    judged).
     """
     F = np.asarray(force_N, dtype=float)
     v = np.asarray(velocity_m_s, dtype=float)
@@ -91,6 +95,11 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_PDE_max_init_N_s_m, R_PDE_in
     ss_tot = float(np.sum((v - v.mean()) ** 2))
     p = result.params
     r_squared = 1.0 - ss_res / ss_tot if ss_tot > 0 else np.nan
+    F_curve = hyperbola_force_N(v, p["F_max_N"].value, p["D_PDE_max_N_s_m"].value,
+                                p["R_PDE"].value, kappa_v)  # Eq. 7 solved for F
+    ss_tot_F = float(np.sum((F - F.mean()) ** 2))
+    r_squared_F = (1.0 - float(np.sum((F - F_curve) ** 2)) / ss_tot_F if ss_tot_F > 0
+                   else np.nan)
     bounds = {"D_PDE_max_N_s_m": (p["D_PDE_max_N_s_m"].value, *D_PDE_max_bounds_N_s_m),
               "R_PDE": (p["R_PDE"].value, *R_PDE_bounds)}
     if vary_F_max:
@@ -110,6 +119,7 @@ def fit_hyperbola(force_N, velocity_m_s, F_max_N, D_PDE_max_init_N_s_m, R_PDE_in
         "F_max_stderr": err("F_max_N") if vary_F_max else 0.0,
         "F_max_free": bool(vary_F_max),
         "r_squared": r_squared,
+        "r_squared_force_axis": r_squared_F,
         "rmse_m_s": float(np.sqrt(ss_res / max(len(v), 1))),
         "n_points": int(len(v)),
         "success": bool(result.success),

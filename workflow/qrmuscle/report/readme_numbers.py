@@ -184,6 +184,22 @@ def frictionless_rig_numbers(muscle_dir) -> str:
             f" and R {abs(r['R_error']):.2f} {'high' if r['R_error'] > 0 else 'low'}")
 
 
+def r_squared_axis_numbers(muscle_dir) -> str:
+    """docs/calibration.md's line on the axis of R^2: the medians over the report seeds
+    (``hw/seed_fits.parquet``, as the reproduction rows) of each hardware fit's R^2 along v
+    (judged) and along F (``r_squared_force_axis``, reported), and QR_F's velocity RMSE."""
+    f = read_parquet(Path(muscle_dir) / "hw" / "seed_fits.parquet")
+
+    def med(ds, col):
+        return float(np.median(f.loc[f["dataset"] == ds, col]))
+
+    return (f"QR_F R² {med('hw_qrf', 'r_squared'):.4f} along v and "
+            f"{med('hw_qrf', 'r_squared_force_axis'):.4f} along F; "
+            f"QR_M R² {med('hw_qrm', 'r_squared'):.4f} along v and "
+            f"{med('hw_qrm', 'r_squared_force_axis'):.4f} along F; "
+            f"QR_F velocity RMSE {1e3 * med('hw_qrf', 'rmse_m_s'):.1f} mm/s")
+
+
 if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
     for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
                                "results/rat_gastrocnemius").items():

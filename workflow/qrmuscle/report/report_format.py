@@ -83,12 +83,15 @@ def markdown(table, muscle, paper_muscle=True) -> str:
 
 
 def seed_table_markdown(seed_fits, oscillations, isometric_N=None) -> str:
-    """Per report seed: the six hardware fit values (with trust), the isometric force before
+    """Per report seed: the six hardware fit values (with trust), each fit's R^2 along the
+    force axis (``fit.fit_hyperbola``'s ``r_squared_force_axis``: reported beside the judged
+    one, since the paper does not say which it quotes), the isometric force before
     release (``isometric_N``: {seed: N}, optional) and Fig. 5's signatures (``oscillations``:
     {seed: calibrate.oscillation_metrics}, see ``reproduction.seed_oscillations``;
     docs/calibration.md quotes the table)."""
-    cols = ["seed", "QR_F D [N s/m]", "QR_F R", "QR_F R^2", "QR_M D [N s/m]", "QR_M R",
-            "QR_M R^2", *(["F_iso [N]"] if isometric_N else []), "two maxima", "step"]
+    cols = ["seed", "QR_F D [N s/m]", "QR_F R", "QR_F R^2", "QR_F R^2 along F",
+            "QR_M D [N s/m]", "QR_M R", "QR_M R^2", "QR_M R^2 along F",
+            *(["F_iso [N]"] if isometric_N else []), "two maxima", "step"]
     out = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
     for seed in sorted(seed_fits["seed"].unique()):
         cells = [str(int(seed))]
@@ -97,6 +100,7 @@ def seed_table_markdown(seed_fits, oscillations, isometric_N=None) -> str:
             for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
                 cell = number_text(float(r[c]))
                 cells.append(cell if r["trusted"] else f"{cell} (not trusted: {r['trust_reason']})")
+            cells.append(number_text(float(r["r_squared_force_axis"])))  # reported, not judged
         if isometric_N:
             cells.append(f"{isometric_N[seed]:.3f}")
         osc = oscillations[seed]
