@@ -100,7 +100,8 @@ def seed_table_markdown(seed_fits, oscillations, isometric_N=None) -> str:
             for c in ("D_PDE_max_N_s_m", "R_PDE", "r_squared"):
                 cell = number_text(float(r[c]))
                 cells.append(cell if r["trusted"] else f"{cell} (not trusted: {r['trust_reason']})")
-            cells.append(number_text(float(r["r_squared_force_axis"])))  # reported, not judged
+            cell = number_text(float(r["r_squared_force_axis"]))  # reported, never judged
+            cells.append(cell if r["trusted"] else f"{cell} (not trusted)")
         if isometric_N:
             cells.append(f"{isometric_N[seed]:.3f}")
         osc = oscillations[seed]
