@@ -79,6 +79,21 @@ def test_calibration_doc_search_numbers_are_the_csvs():
         in doc
 
 
+def test_calibration_doc_qrm_reading_counts_are_the_search_logs():
+    """docs/calibration.md's counts of the rigs that met the QR_M bands under each reading,
+    rendered from the search logs it ships; its claim that every third-pass rig meeting
+    QR_M R is a hypercube point, checked on the same logs."""
+    from qrmuscle.report.readme_numbers import qrm_reading_counts
+    from qrmuscle.rig.calibrate import TARGETS
+
+    cal = REPO / "docs" / "calibration"
+    assert_marked_exactly((REPO / "docs" / "calibration.md").read_text(),
+                          {"qrm_reading": qrm_reading_counts(cal)}, "docs/calibration.md")
+    third = pd.concat([pd.read_csv(cal / f"search_stage{s}.csv") for s in (5, 6)])
+    meets_r = third["hw_qrm_R_PDE"].between(*TARGETS["hw_qrm_R_PDE"][1:])
+    assert meets_r.any() and set(third.loc[meets_r, "stage"]) == {"latin hypercube"}
+
+
 def test_calibration_doc_second_pass_tables_are_the_shipped_logs():
     """The second and third passes' search, sensitivity and ablation tables of
     docs/calibration.md are rendered from the CSVs shipped beside it (copies of the calibrate
@@ -246,7 +261,7 @@ def test_no_marked_number_is_unchecked():
     names = {"manifold_kappa", "manifold_residual", "sim_qrf", "sim_both", "hw_qrf",
              "untrusted", "fit_convergence", "design_friction", "design_encoder",
              "design_untrusted",
-             "known_summary", "rig_verdict", "known_row", "axis_r2"}
+             "known_summary", "rig_verdict", "known_row", "axis_r2", "qrm_reading"}
     for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
         unknown = set(marked_numbers(path.read_text())) - names
         assert not unknown, f"{path.name}: marked numbers nobody checks: {unknown}"

@@ -200,14 +200,36 @@ def r_squared_axis_numbers(muscle_dir) -> str:
             f"QR_F velocity RMSE {1e3 * med('hw_qrf', 'rmse_m_s'):.1f} mm/s")
 
 
-if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
-    for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
-                               "results/rat_gastrocnemius").items():
-        print(f"{k}: {v}")
-    for k, v in structure_numbers("results/external").items():
-        print(f"{k}: {v}")
-    for k, v in calibration_blocks("docs/calibration").items():
-        print(f"<!-- {k} -->\n{v}")
+def qrm_reading_counts(calibration_dir) -> str:
+    """docs/calibration.md's line on what the QR_M reading does to the searches: of the
+    third pass's evaluations (stages 5 and 6, force and velocity read at one instant; a failed
+    evaluation is not counted) and of stage 4's (velocity read through the causal chain, some
+    5 ms after the force), how many met the three QR_M bands at once and how many all seven
+    (``calibrate.TARGETS``), and how many of the third pass's met QR_M R, from the search logs
+    in docs/calibration/."""
+    import pandas as pd
+
+    from ..rig.calibrate import TARGETS
+
+    def counts(stages):
+        h = pd.concat([pd.read_csv(Path(calibration_dir) / f"search_stage{s}.csv")
+                       for s in stages], ignore_index=True)
+        h = h[h["error"].isna()]
+        inb = pd.concat({k: h[k].between(lo, hi) for k, (_, lo, hi) in TARGETS.items()},
+                        axis=1)
+        qrm = inb[[k for k in TARGETS if k.startswith("hw_qrm_")]].all(axis=1)
+        return len(h), int(qrm.sum()), int(inb.all(axis=1).sum()), int(
+            inb["hw_qrm_R_PDE"].sum())
+
+    n3, q3, a3, r3 = counts((5, 6))
+    n4, q4, a4, _ = counts((4,))
+    def thousands(n):
+        return f"{n:,}".replace(",", " ")
+
+    return (f"{q3} of the {thousands(n3)} evaluations of stages 5 and 6 met the three QR_M "
+            f"bands at once and {a3} all seven ({r3} met QR_M R); of stage 4's "
+            f"{thousands(n4)}, read with the velocity late, {q4} met the three QR_M bands "
+            f"and {a4} all seven")
 
 
 def workloop_tables(cycles, timing) -> str:
@@ -227,3 +249,13 @@ def workloop_tables(cycles, timing) -> str:
         lines.append(f"| {r['file']} | {r['event']} | {1e3 * r['time_s']:.1f} | "
                      f"{1e3 * r['force_N']:.1f} |")
     return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates the README
+    for k, v in beyond_numbers(sys.argv[1] if len(sys.argv) > 1 else
+                               "results/rat_gastrocnemius").items():
+        print(f"{k}: {v}")
+    for k, v in structure_numbers("results/external").items():
+        print(f"{k}: {v}")
+    for k, v in calibration_blocks("docs/calibration").items():
+        print(f"<!-- {k} -->\n{v}")
