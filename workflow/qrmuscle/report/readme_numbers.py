@@ -201,12 +201,12 @@ def r_squared_axis_numbers(muscle_dir) -> str:
 
 
 def qrm_reading_counts(calibration_dir) -> str:
-    """docs/calibration.md's line on what the QR_M reading does to the searches: of the
-    third pass's evaluations (stages 5 and 6, force and velocity read at one instant; a failed
-    evaluation is not counted) and of stage 4's (velocity read through the causal chain, some
-    5 ms after the force), how many met the three QR_M bands at once and how many all seven
-    (``calibrate.TARGETS``), and how many of the third pass's met QR_M R, from the search logs
-    in docs/calibration/."""
+    """docs/calibration.md's line on what the QR_M reading does to the searches, from the
+    search logs in docs/calibration/.  Of the third pass's evaluations (stages 5 and 6: force
+    and velocity read at one instant) and of stage 4's (the velocity read through the causal
+    recording chain, behind the force): how many met the three QR_M bands at once and how
+    many all seven (``calibrate.TARGETS``); and how many of the third pass's met QR_M R.  A
+    failed evaluation is not counted."""
     import pandas as pd
 
     from ..rig.calibrate import TARGETS
@@ -221,15 +221,11 @@ def qrm_reading_counts(calibration_dir) -> str:
         return len(h), int(qrm.sum()), int(inb.all(axis=1).sum()), int(
             inb["hw_qrm_R_PDE"].sum())
 
-    n3, q3, a3, r3 = counts((5, 6))
-    n4, q4, a4, _ = counts((4,))
-    def thousands(n):
-        return f"{n:,}".replace(",", " ")
-
-    return (f"{q3} of the {thousands(n3)} evaluations of stages 5 and 6 met the three QR_M "
-            f"bands at once and {a3} all seven ({r3} met QR_M R); of stage 4's "
-            f"{thousands(n4)}, read with the velocity late, {q4} met the three QR_M bands "
-            f"and {a4} all seven")
+    (n3, q3, a3, r3), (n4, q4, a4, _) = counts((5, 6)), counts((4,))
+    n3, n4 = (f"{n:,}".replace(",", " ") for n in (n3, n4))  # 1 200, as the page writes it
+    return (f"{q3} of the {n3} evaluations of stages 5 and 6 met the three QR_M bands at once "
+            f"and {a3} all seven ({r3} met QR_M R); of stage 4's {n4}, read with the velocity "
+            f"late, {q4} met the three QR_M bands and {a4} all seven")
 
 
 def workloop_tables(cycles, timing) -> str:
@@ -259,3 +255,4 @@ if __name__ == "__main__":  # pragma: no cover - a helper for whoever updates th
         print(f"{k}: {v}")
     for k, v in calibration_blocks("docs/calibration").items():
         print(f"<!-- {k} -->\n{v}")
+    print(f"qrm_reading: {qrm_reading_counts('docs/calibration')}")
