@@ -167,6 +167,12 @@ def gamma_rate_1_s(gamma, u, tau_act_s, tau_deact_s):
 _Q_SC = (math.log(1.0 / VFACTMIN - 1.0) + 22.0 * Q0) / 22.0  # the peer's b(q) midpoint
 
 
+def hill_scaled_B_m_s(B_m_s, q):
+    """The Hill-scaled damper's B at active state q (m/s): B / (1 + exp(-22 (q - q_sc))),
+    slowed at low activation as the peer's b(q)."""
+    return B_m_s / (1.0 + math.exp(-22.0 * (q - _Q_SC)))
+
+
 def sloplin_m_s_N(F_max_N, A_N, B_m_s):
     """The peer's bound on dv/dF (its linear branch at very low activation), m/(s N)."""
     return VFACTMIN * B_m_s / (SLOPFAC * 0.005 * 0.0975 * (F_max_N + A_N))
@@ -186,7 +192,7 @@ def ce_velocity_m_s(F_CE_N, q, fl, fl_a, F_max_N, A_N, B_m_s, hill_damper, hill_
     F0 = q * fl * F_max_N
     if hill_damper:
         a_eff = q * A_N * fl_a
-        b_eff = B_m_s / (1.0 + math.exp(-22.0 * (q - _Q_SC)))
+        b_eff = hill_scaled_B_m_s(B_m_s, q)
     else:
         a_eff, b_eff = A_N, B_m_s
     F = F_CE_N
@@ -223,9 +229,9 @@ def concentric_force_N(v_short_m_s, F_max_N, A_N, B_m_s, hill_damper):
 
 
 def full_activation_B_m_s(B_m_s, hill_damper):
-    """Hill's B at q = 1 (m/s): B for the paper's damper, B / (1 + exp(-22 (1 - q_sc))) for
+    """Hill's B at q = 1 (m/s): B for the paper's damper, ``hill_scaled_B_m_s`` at q = 1 for
     the Hill-scaled one (``ce_velocity_m_s``'s b_eff)."""
-    return B_m_s / (1.0 + math.exp(-22.0 * (1.0 - _Q_SC))) if hill_damper else B_m_s
+    return hill_scaled_B_m_s(B_m_s, 1.0) if hill_damper else B_m_s
 
 
 # --- the lane kernel ------------------------------------------------------------------------
@@ -308,7 +314,8 @@ def _lanes(P, codes, run_of_lane, L, u, dt_run, i0, i1, lce0, gam0, substeps, F_
 
 _compiled = {}
 _LAWS = ("se_force_N", "pe_force_N", "force_length", "active_state", "gamma_rate_1_s",
-         "sloplin_m_s_N", "ce_velocity_m_s", "_derivs", "equilibrium_l_CE_m")
+         "sloplin_m_s_N", "hill_scaled_B_m_s", "ce_velocity_m_s", "_derivs",
+         "equilibrium_l_CE_m")
 
 
 def _kernel():
