@@ -209,17 +209,16 @@ def qrm_reading_counts(calibration_dir) -> str:
     failed evaluation is not counted."""
     import pandas as pd
 
-    from ..rig.calibrate import TARGETS
+    from ..rig.calibrate import TARGETS, within
+
+    qrm = [k for k in TARGETS if k.startswith("hw_qrm_")]
 
     def counts(stages):
         h = pd.concat([pd.read_csv(Path(calibration_dir) / f"search_stage{s}.csv")
                        for s in stages], ignore_index=True)
-        h = h[h["error"].isna()]
-        inb = pd.concat({k: h[k].between(lo, hi) for k, (_, lo, hi) in TARGETS.items()},
-                        axis=1)
-        qrm = inb[[k for k in TARGETS if k.startswith("hw_qrm_")]].all(axis=1)
-        return len(h), int(qrm.sum()), int(inb.all(axis=1).sum()), int(
-            inb["hw_qrm_R_PDE"].sum())
+        bands = [within(row) for row in h[h["error"].isna()].to_dict("records")]
+        return (len(bands), sum(all(b[k] for k in qrm) for b in bands),
+                sum(all(b.values()) for b in bands), sum(b["hw_qrm_R_PDE"] for b in bands))
 
     (n3, q3, a3, r3), (n4, q4, a4, _) = counts((5, 6)), counts((4,))
     n3, n4 = (f"{n:,}".replace(",", " ") for n in (n3, n4))  # 1 200, as the page writes it
